@@ -1,0 +1,46 @@
+# rowlib: the map of the work. `make help` lists the targets.
+# Every path is relative to this folder (the repo root).
+
+PYTHON_SYS ?= python3.11
+VENV       := .venv
+PY         := $(VENV)/bin/python
+STAMP      := $(VENV)/.installed
+PAPERMILL  := $(PY) -m papermill --kernel python3 --cwd $(CURDIR) --log-output --no-progress-bar
+
+NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
+EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
+
+.DEFAULT_GOAL := help
+.PHONY: help env plants figures test clean
+
+help:  ## list the targets
+	@grep -E '^[a-z][a-zA-Z_-]*:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 12
+
+env: $(STAMP)  ## create .venv/ with environment.txt and rowlib (editable)
+
+$(STAMP): environment.txt pyproject.toml
+	@command -v $(PYTHON_SYS) >/dev/null || { echo "need $(PYTHON_SYS) (set PYTHON_SYS=...)"; exit 1; }
+	$(PYTHON_SYS) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r environment.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	touch $@
+
+plants: $(STAMP)  ## regenerate the procedural plant and weed sprites in data/plants/
+	$(PY) -m rowlib.sprites data/plants
+
+figures: $(EXECUTED)  ## execute every notebook: results/notebooks, results/tables, results/figures
+
+# per-notebook papermill parameters (the threshold explorer needs a live front end)
+PARAMS_01_segmentation := -p interactive False
+
+results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py)
+	@mkdir -p results/notebooks
+	$(PAPERMILL) $(PARAMS_$*) $< $@.tmp.ipynb && mv $@.tmp.ipynb $@
+
+test: $(STAMP)  ## run the unit tests
+	$(PY) -m pytest -q
+
+clean:  ## remove caches and executed notebooks (keeps .venv and committed results)
+	rm -rf results/cache results/check .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,101 @@
+"""What every measurement algorithm returns, and the helpers they share (section 2.3).
+
+All three algorithms of section 2.3 look at one ``(H, W)`` bool mask from the
+colour segmentation and return a :class:`Measurement`: the lateral offset of
+the rows in metres and a confidence index in [0, 1].
+
+On a mask with no plant pixel, or with nothing but plant pixels, there is no
+row pattern to measure: the algorithms then return :data:`NO_PATTERN`, offset
+0.0 (the reference position, "do not move") with confidence 0.0, without
+raising or warning. A controller rejects any measurement whose confidence is
+below its threshold, so the 0.0 is never acted upon.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ._validate import check_mask
+
+__all__ = ["Measurement", "NO_PATTERN", "fold_histogram", "wrap_phase", "circular_mean_phase", "check_algorithm_mask"]
+
+
+class Measurement(NamedTuple):
+    """Offset of the crop rows and how much to trust it.
+
+    Attributes
+    ----------
+    offset_m : float
+        Lateral offset of the rows from the reference pattern, metres,
+        positive when the rows appear to the right in the image.
+    confidence : float
+        Confidence index in [0, 1] (Eq. (1) or Eq. (2) of the paper).
+    """
+
+    offset_m: float
+    confidence: float
+
+
+#: Returned for an empty or a full mask: no pattern, do not move.
+NO_PATTERN = Measurement(0.0, 0.0)
+
+
+def check_algorithm_mask(mask, camera) -> np.ndarray:
+    """Validate a mask for an algorithm built for ``camera``."""
+    return check_mask(mask, camera.size, "mask")
+
+
+def wrap_phase(phase):
+    """Wrap a phase in periods to [-0.5, 0.5)."""
+    return (np.asarray(phase) + 0.5) % 1.0 - 0.5
+
+
+def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None):
+    """Fold a vertical histogram over its sowing period (Søgaard and Olsen 2003).
+
+    Column ``u`` goes to the bin of its phase ``((u - ref_px) / period_px) mod 1``;
+    there are ``round(period_px)`` bins (one pixel each), and each bin holds the
+    (weighted) mean of its columns: the "average histogram of the period".
+
+    Parameters
+    ----------
+    hist : (W,) array_like
+        Column sums (or column means) of a mask band.
+    period_px : float
+        Sowing period in pixels, > 1.
+    ref_px : float
+        Column of a row at offset 0 (the reference pattern).
+    weights : (W,) array_like, optional
+        Column weights (e.g. 0 for columns outside the valid view).
+
+    Returns
+    -------
+    mean_hist : (n_bins,) float ndarray
+        NaN for bins that received no column.
+    phase : float
+        Phase of the maximum in periods, in [-0.5, 0.5): the rows sit
+        ``phase * period`` to the right of the reference.
+    """
+    hist = np.asarray(hist, dtype=float)
+    n_bins = max(int(round(period_px)), 2)
+    u = np.arange(hist.size, dtype=float)
+    frac = ((u - ref_px) / period_px) % 1.0
+    bins = np.minimum((frac * n_bins).astype(np.intp), n_bins - 1)
+    w = np.ones_like(hist) if weights is None else np.asarray(weights, dtype=float)
+    sums = np.bincount(bins, weights=hist * w, minlength=n_bins)
+    counts = np.bincount(bins, weights=w, minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_hist = np.where(counts > 0, sums / np.where(counts > 0, counts, 1), np.nan)
+    if np.all(np.isnan(mean_hist)):
+        return mean_hist, 0.0
+    k = int(np.nanargmax(mean_hist))
+    return mean_hist, float(wrap_phase((k + 0.5) / n_bins))
+
+
+def circular_mean_phase(phases) -> float:
+    """Mean of phases (in periods) on the circle, wrapped to [-0.5, 0.5)."""
+    ang = 2 * math.pi * np.asarray(phases, dtype=float)
+    return float(wrap_phase(math.atan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * math.pi)))

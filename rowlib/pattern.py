@@ -1,0 +1,268 @@
+"""The proposed method: XNOR template matching (paper sections 2.3.3 and 2.3.4, Eq. (2)).
+
+From the camera (height, tilt, field of view, lens distortion) and the crop
+(row spacing, plant height and width) a bank of binary templates is computed
+once, one per candidate lateral offset: a pixel of a template is True when its
+ray crosses the volume that the plants occupy around a sowing line (a slab of
+the plant width, from the ground to the plant height), so perspective and lens
+distortion are both in the template and the frame needs no correction.
+
+Per frame, the score of a template is the number of analysed pixels where
+XNOR(template, mask) is 1 (section 2.3.4); the offset is that of the best
+template, refined to a fraction of a step by a parabola through the best score
+and its two neighbours where the candidate steps are uniform (this refinement
+is ours: it removes the 1 cm quantisation of the bank). The confidence is
+Eq. (2): (max - min) / (max + min) of the scores over the offsets.
+
+To save work the analysis can be limited to ``lines`` equally spaced image
+rows; the mask is then median filtered and dilated only around those rows
+(section 2.3.4), so that the analysed rows carry information from the rows in
+between.
+
+Two implementations give identical scores: :meth:`PatternMatcher.scores`
+packs the analysed pixels into bits and counts XOR with ``numpy.bitwise_count``;
+:meth:`PatternMatcher.scores_reference` is the straightforward boolean XNOR
+count, kept as the reference the fast path is tested against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from .camera import Camera
+from .crop import Crop
+from .measurement import NO_PATTERN, Measurement, check_algorithm_mask
+
+__all__ = ["PatternMatcher", "template_offsets", "PROFILES"]
+
+#: Cross-sections of the plant volume around a sowing line.
+PROFILES = ("ellipse", "box", "diamond")
+#: Heights sampled along each ray through the plant layer when building templates.
+_N_HEIGHTS = 32
+
+
+def template_offsets(row_spacing_m: float, *, fine_step_m=0.01, fine_range_m=0.20, coarse_step_m=0.025):
+    """Candidate offsets of the template bank, metres (section 2.3.3).
+
+    Steps of ``fine_step_m`` up to ``+-fine_range_m`` (where precision matters),
+    then ``coarse_step_m`` beyond, covering one full period ``[-s/2, s/2]``.
+
+    Examples
+    --------
+    >>> o = template_offsets(0.45)
+    >>> len(o), round(float(o[0]), 3), round(float(o[-1]), 3)
+    (42, -0.2, 0.225)
+    """
+    half = row_spacing_m / 2
+    fine_range_m = min(fine_range_m, half)
+    n_fine = int(round(fine_range_m / fine_step_m))
+    fine = np.arange(-n_fine, n_fine + 1) * fine_step_m
+    coarse = np.arange(fine[-1] + coarse_step_m, half + 1e-9, coarse_step_m)
+    if coarse.size == 0 or not math.isclose(coarse[-1], half, abs_tol=1e-9):
+        if half - fine[-1] > 1e-9:
+            coarse = np.append(coarse, half)
+    # -s/2 and +s/2 are the same pattern: keep +s/2 only
+    neg = -coarse[::-1]
+    neg = neg[neg > -half + 1e-9]
+    return np.concatenate([neg, fine, coarse])
+
+
+class PatternMatcher:
+    """Lateral offset of the rows by XNOR template matching (section 2.3.3).
+
+    Parameters
+    ----------
+    camera : Camera
+        The camera; the templates include its perspective and lens distortion.
+    crop : Crop
+        Row spacing and the plant volume (height and width) of the templates.
+    lines : int, optional
+        Analyse only this many equally spaced image rows (the paper uses 20
+        and 10); ``None`` analyses every row.
+    median : int, optional
+        Aperture of the median filter (odd, 0 = off) applied around the
+        analysed rows. ``None``: 7 when ``lines`` is set, off otherwise (the
+        paper finds it helps only the few-lines variants, section 3.2).
+    dilate : int, optional
+        Size of the square dilation after the median (0 = off). ``None``: 3
+        when ``lines`` is set, off otherwise.
+    plant_height_m, plant_width_m : float, optional
+        Plant volume of the templates, if different from the crop's (to study
+        a wrong guess of the plants).
+    offsets_m : array_like, optional
+        Candidate offsets; by default :func:`template_offsets`.
+
+    Examples
+    --------
+    >>> pm = PatternMatcher(Camera.paper(), Crop.maize(), lines=20)
+    >>> pm.templates.shape[0] == pm.offsets_m.size
+    True
+    """
+
+    def __init__(self, camera: Camera, crop: Crop, *, lines=None, median=None, dilate=None,
+                 plant_height_m=None, plant_width_m=None, offsets_m=None, profile="ellipse"):
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
+        if not isinstance(crop, Crop):
+            raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
+        h, w = camera.size
+        if lines is not None:
+            if isinstance(lines, bool) or not isinstance(lines, (int, np.integer)) or not 1 <= lines <= h:
+                raise ValueError(f"lines must be None or an int in [1, {h}], got lines={lines!r}")
+            lines = int(lines)
+        median = (7 if lines is not None else 0) if median is None else median
+        dilate = (3 if lines is not None else 0) if dilate is None else dilate
+        for name, val in (("median", median), ("dilate", dilate)):
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 0:
+                raise ValueError(f"{name} must be a non-negative int, got {name}={val!r}")
+        if median and median % 2 == 0:
+            raise ValueError(f"median must be odd (or 0 for off), got median={median!r}")
+        if profile not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}, got profile={profile!r}")
+        self.profile = profile
+        self.camera, self.crop = camera, crop
+        self.lines, self.median, self.dilate = lines, int(median), int(dilate)
+        self.plant_height_m = crop.plant_height_m if plant_height_m is None else float(plant_height_m)
+        self.plant_width_m = crop.plant_width_m if plant_width_m is None else float(plant_width_m)
+        if not 0 < self.plant_height_m < camera.height_m:
+            raise ValueError(
+                f"plant_height_m must be in (0, camera height {camera.height_m} m), got {self.plant_height_m!r}"
+            )
+        if not 0 < self.plant_width_m < crop.row_spacing_m:
+            raise ValueError(
+                f"plant_width_m must be in (0, row spacing {crop.row_spacing_m} m), got {self.plant_width_m!r}"
+            )
+        self.offsets_m = (template_offsets(crop.row_spacing_m) if offsets_m is None
+                          else np.asarray(offsets_m, dtype=float).ravel())
+        if self.offsets_m.size < 3 or not np.isfinite(self.offsets_m).all():
+            raise ValueError("offsets_m must hold at least 3 finite offsets")
+        self.rows = (np.arange(h) if lines is None
+                     else np.floor((np.arange(lines) + 0.5) * h / lines).astype(np.intp))
+        self.templates = self._build_templates()          # (n_offsets, n_rows, W) bool
+        flat = self.templates.reshape(self.offsets_m.size, -1)
+        self._n_pixels = flat.shape[1]
+        self._packed = np.packbits(flat, axis=1)           # bits, built once
+        steps = np.diff(self.offsets_m)
+        self._uniform = np.zeros(self.offsets_m.size, bool)  # where a parabola is valid
+        self._uniform[1:-1] = np.isclose(steps[:-1], steps[1:])
+        r = self.median // 2 + self.dilate // 2
+        self._pad = r
+        self._kernel = (np.ones((self.dilate, self.dilate), np.uint8) if self.dilate > 1 else None)
+
+    # ------------------------------------------------------------------ templates
+    def _build_templates(self):
+        cam, s = self.camera, self.crop.row_spacing_m
+        h_m, w_m = self.plant_height_m, self.plant_width_m
+        uu, vv = np.meshgrid(np.arange(cam.width, dtype=float), self.rows.astype(float))
+        rays = cam.pixel_rays(uu, vv, distorted=True)
+        down = rays[..., 2] < 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_ground = np.where(down, -cam.height_m * rays[..., 0] / rays[..., 2], np.nan)
+        # Sample each ray's path through the plant layer 0 <= Z <= h: X grows
+        # linearly from the camera (X = 0 at Z = H) to the ground point.
+        z = (np.arange(_N_HEIGHTS) + 0.5) / _N_HEIGHTS * h_m
+        half = self._half_width(z, h_m, w_m)
+        x_path = x_ground[..., None] * (1.0 - z / cam.height_m)      # (rows, W, n_z)
+        out = np.zeros((self.offsets_m.size,) + uu.shape, bool)
+        for i, off in enumerate(self.offsets_m):
+            # distance from the nearest sowing line X = off + (k + 1/2) s
+            d = np.abs(((x_path - off) / s) % 1.0 - 0.5) * s
+            out[i] = down & (d <= half).any(axis=-1)
+        return out
+
+    def _half_width(self, z, h_m, w_m):
+        """Half-width of the plant volume's cross-section at heights ``z``."""
+        if self.profile == "box":
+            return np.full_like(z, w_m / 2)
+        if self.profile == "ellipse":
+            return (w_m / 2) * np.sqrt(np.clip(1.0 - ((z - h_m / 2) / (h_m / 2)) ** 2, 0.0, 1.0))
+        return (w_m / 2) * (1.0 - np.abs(2.0 * z / h_m - 1.0))  # diamond
+
+    # ------------------------------------------------------------------ per frame
+    def analysed(self, mask) -> np.ndarray:
+        """The analysed rows of ``mask`` after median filter and dilation.
+
+        Returns
+        -------
+        rows : (n_rows, W) bool ndarray
+        """
+        mask = check_algorithm_mask(mask, self.camera)
+        if not self.median and self._kernel is None:
+            return mask[self.rows]
+        img = mask.view(np.uint8)
+        r = self._pad
+        if self.lines is None:
+            out = img
+            if self.median:
+                out = cv2.medianBlur(out, self.median)
+            if self._kernel is not None:
+                out = cv2.dilate(out, self._kernel)
+            return out.astype(bool)
+        padded = cv2.copyMakeBorder(img, r, r, 0, 0, cv2.BORDER_REPLICATE)
+        rows = np.empty((self.rows.size, img.shape[1]), bool)
+        for i, v in enumerate(self.rows):
+            strip = padded[v:v + 2 * r + 1]  # rows v - r .. v + r of the mask
+            if self.median:
+                strip = cv2.medianBlur(np.ascontiguousarray(strip), self.median)
+            if self._kernel is not None:
+                strip = cv2.dilate(strip, self._kernel, borderType=cv2.BORDER_REPLICATE)
+            rows[i] = strip[r] != 0
+        return rows
+
+    def scores(self, mask) -> np.ndarray:
+        """XNOR scores of every template: pixels where template and mask agree.
+
+        Bit-packed XOR and popcount; equal to :meth:`scores_reference`.
+
+        Returns
+        -------
+        scores : (n_offsets,) int64 ndarray
+        """
+        return self._packed_scores(self.analysed(mask))
+
+    def _packed_scores(self, rows):
+        packed = np.packbits(rows.ravel())
+        xor = np.bitwise_count(np.bitwise_xor(self._packed, packed[None, :]))
+        return self._n_pixels - xor.sum(axis=1, dtype=np.int64)
+
+    def scores_reference(self, mask) -> np.ndarray:
+        """Straightforward boolean XNOR count (the reference implementation)."""
+        rows = self.analysed(mask)
+        return np.array([np.count_nonzero(t == rows) for t in self.templates], dtype=np.int64)
+
+    def measure(self, mask) -> Measurement:
+        """Offset and confidence of one segmented frame.
+
+        Parameters
+        ----------
+        mask : (H, W) bool ndarray
+            Plant mask of the camera's size.
+
+        Returns
+        -------
+        Measurement
+            :data:`~rowlib.measurement.NO_PATTERN` on an empty or full mask.
+        """
+        rows = self.analysed(mask)
+        n_on = np.count_nonzero(rows)
+        if n_on == 0 or n_on == rows.size:
+            return NO_PATTERN
+        return self._from_scores(self._packed_scores(rows))
+
+    def _from_scores(self, scores) -> Measurement:
+        scores = np.asarray(scores, dtype=float)
+        k = int(np.argmax(scores))
+        offset = float(self.offsets_m[k])
+        if self._uniform[k]:
+            # parabola through the best score and its neighbours (our refinement)
+            a, b, c = scores[k - 1], scores[k], scores[k + 1]
+            den = a - 2 * b + c
+            if den < 0:
+                step = self.offsets_m[k + 1] - self.offsets_m[k]
+                offset += float(0.5 * (a - c) / den * step)
+        hi, lo = scores.max(), scores.min()
+        conf = float((hi - lo) / (hi + lo)) if hi + lo > 0 else 0.0  # Eq. (2)
+        return Measurement(offset, conf)

@@ -1,0 +1,487 @@
+"""The field digital twin: synthetic camera frames of a sown field (paper section 2.4).
+
+A :class:`FieldTwin` paints, for a given lateral offset of the camera, the image
+that the front camera would capture: plants from the crop's sprite set on the
+ground grid of rows and in-row positions (with dither, slight rotation, random
+flip and colour alteration, scaled by perspective), missing and double plants,
+inter-row weeds coloured like the crop at a controlled cover, a random yaw of
+the rows (the "noise of the vanishing point"), a textured soil, partial shading
+and light flare, sensor noise and finally the lens distortion. It also returns
+the exact masks of the visible crop and weeds, so that segmentation can be
+scored too.
+
+Geometry follows :mod:`rowlib.camera`: ground X right, Y forward, Z up, origin
+below the camera. For ``offset_m = 0`` the camera is centred between two rows
+(rows at X = +-s/2, +-3s/2, ...); a positive offset moves the rows to the right.
+The yaw of the rows pivots on the ground point at the image centre, so the
+offset is the lateral position of the rows where the camera looks.
+
+Randomness: every image has its own generator seeded from
+``(seed, offset in micrometres, index)``, so an image does not depend on which
+other images were made, or in which order or process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import lru_cache
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ._validate import check_finite, check_fraction
+from .camera import Camera
+from .crop import Crop
+from .segmentation import target_tint
+
+__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "load_sprite_set"]
+
+PLANTS_DIR = Path(__file__).resolve().parent.parent / "data" / "plants"
+
+#: Margin in pixels of the ideal canvas around the image, so that the barrel
+#: distortion, which sees beyond the pinhole frame, still finds content.
+_MARGIN_FRACTION = 0.06
+#: Image index of the calibration frame of :meth:`FieldTwin.crop_tint`.
+_CALIBRATION_INDEX = 10**6
+
+
+@dataclasses.dataclass(frozen=True)
+class TwinImage:
+    """One synthetic frame and its ground truth.
+
+    Attributes
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+        The captured image (RGB).
+    mask_crop : (H, W) bool ndarray
+        Visible crop pixels.
+    mask_weed : (H, W) bool ndarray
+        Visible weed pixels.
+    offset_m : float
+        True lateral offset of the rows, metres (positive: rows to the right).
+    params : dict
+        What was drawn: ``yaw_deg``, ``index``, ``seed``, ``n_plants`` (drawn
+        in view), ``n_positions`` (sowing positions considered), ``n_missing``,
+        ``n_double``, ``n_weeds``, ``weed_cover`` (achieved, fraction of the
+        inter-row soil), ``shade``, ``flare``.
+    """
+
+    rgb: np.ndarray
+    mask_crop: np.ndarray
+    mask_weed: np.ndarray
+    offset_m: float
+    params: dict
+
+
+class _Sprite:
+    """An RGBA sprite with a small pyramid for cheap, alias-free down-scaling."""
+
+    __slots__ = ("levels", "aspect")
+
+    def __init__(self, rgba: np.ndarray):
+        levels = [rgba]
+        while min(levels[-1].shape[:2]) > 12:
+            img = levels[-1]
+            levels.append(cv2.resize(img, (max(1, img.shape[1] // 2), max(1, img.shape[0] // 2)),
+                                     interpolation=cv2.INTER_AREA))
+        self.levels = levels
+        self.aspect = rgba.shape[1] / rgba.shape[0]
+
+    def level_for(self, height_px: float) -> np.ndarray:
+        for img in self.levels:
+            if img.shape[0] < 2 * height_px:
+                return img
+        return self.levels[-1]
+
+
+@lru_cache(maxsize=8)
+def load_sprite_set(folder: str) -> tuple:
+    """Load (and cache) the RGBA sprites of one folder of ``data/plants``."""
+    # imported here so that ``python -m rowlib.sprites`` does not find the
+    # module already imported by the package
+    from .sprites import load_sprites
+
+    return tuple(_Sprite(s) for s in load_sprites(folder))
+
+
+class FieldTwin:
+    """Generator of synthetic frames of a sown field (section 2.4).
+
+    Parameters
+    ----------
+    camera : Camera
+        The camera; its distortion is applied when ``distorted`` is True.
+    crop : Crop
+        Sowing geometry and plant size; its sprites are read from
+        ``plants_dir / crop.name``.
+    weed_cover : float
+        Fraction of the inter-row soil covered by weeds, in [0, 1]
+        (the paper's sets: 0.05, 0.20, 0.40, 0.60).
+    missing : float
+        Fraction of missing plants, in [0, 1].
+    double : float
+        Fraction of double plants (a second plant beside the first), in [0, 1].
+    vp_noise_deg : float
+        The rows' direction (and so the vanishing point) is rotated by a yaw
+        drawn uniformly in ``[-vp_noise_deg, vp_noise_deg]``, >= 0.
+    shading : bool
+        Add partial shadows and light flare.
+    distorted : bool
+        Apply the camera's lens distortion as the last step.
+    seed : int
+        Seed of the whole data set.
+    plants_dir : path, optional
+        Folder holding ``<crop.name>/`` and ``weeds/`` sprite folders.
+
+    Examples
+    --------
+    >>> twin = FieldTwin(Camera.paper(), Crop.maize(), seed=1)
+    >>> img = twin.render(0.05)
+    >>> img.rgb.shape, img.mask_crop.dtype
+    ((240, 320, 3), dtype('bool'))
+    """
+
+    def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
+                 vp_noise_deg=5.0, shading=True, distorted=True, seed=0, plants_dir=None):
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
+        if not isinstance(crop, Crop):
+            raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
+        self.camera = camera
+        self.crop = crop
+        self.weed_cover = check_fraction(weed_cover, "weed_cover")
+        self.missing = check_fraction(missing, "missing")
+        self.double = check_fraction(double, "double")
+        vp = check_finite(vp_noise_deg, "vp_noise_deg")
+        if not 0.0 <= vp < 45.0:
+            raise ValueError(f"vp_noise_deg must be in [0, 45), got vp_noise_deg={vp!r}")
+        self.vp_noise_deg = vp
+        self.shading = bool(shading)
+        self.distorted = bool(distorted)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative int, got seed={seed!r}")
+        self.seed = int(seed)
+        self.plants_dir = Path(plants_dir) if plants_dir is not None else PLANTS_DIR
+        self._plants = load_sprite_set(str(self.plants_dir / crop.name))
+        self._weeds = load_sprite_set(str(self.plants_dir / "weeds"))
+        self._plant_mean_aspect = float(np.mean([sp.aspect for sp in self._plants]))
+        self._setup_canvas()
+
+    def __repr__(self):
+        return (f"FieldTwin({self.crop.name}, weed_cover={self.weed_cover}, missing={self.missing}, "
+                f"double={self.double}, vp_noise_deg={self.vp_noise_deg}, shading={self.shading}, "
+                f"distorted={self.distorted}, seed={self.seed})")
+
+    # ------------------------------------------------------------------ geometry set-up
+    def _setup_canvas(self):
+        cam = self.camera
+        h, w = cam.size
+        if self.distorted and cam.has_distortion:
+            mu, mv = cam.distortion_map()
+            mx = int(math.ceil(max(-mu.min(), mu.max() - (w - 1), 0))) + 2
+            my = int(math.ceil(max(-mv.min(), mv.max() - (h - 1), 0))) + 2
+            self._maps = (mu + mx, mv + my)
+        else:
+            mx = my = int(math.ceil(_MARGIN_FRACTION * max(h, w)))
+            self._maps = None
+        self._margin = (mx, my)
+        self._canvas_size = (h + 2 * my, w + 2 * mx)
+        # Ground coordinates of each canvas pixel (ideal pinhole rays), for the
+        # inter-row area that the weed cover refers to.
+        ch, cw = self._canvas_size
+        uu, vv = np.meshgrid(np.arange(cw) - mx, np.arange(ch) - my)
+        X, Y = cam.image_to_ground(uu, vv, distorted=False)
+        self._ground_X = X.astype(np.float32)
+        self._ground_Y = Y.astype(np.float32)
+        _, self._pivot_y = (float(a) for a in cam.image_to_ground(cam.cx, cam.cy, distorted=False))
+        valid = np.isfinite(Y)
+        self._y_far = float(np.nanmax(np.where(valid, Y, np.nan)))
+        self._y_near = float(np.nanmin(np.where(valid, Y, np.nan)))
+        self._x_max = float(np.nanmax(np.abs(np.where(valid, X, np.nan))))
+
+    def _project(self, X, Y, Z):
+        u, v = self.camera.ground_to_image(X, Y, Z, distorted=False)
+        return u + self._margin[0], v + self._margin[1]
+
+    # ------------------------------------------------------------------ public
+    def rng_for(self, offset_m: float, index: int = 0) -> np.random.Generator:
+        """The generator of image ``index`` at ``offset_m`` (see module docstring)."""
+        offset_um = int(round(offset_m * 1e6))
+        return np.random.default_rng([self.seed, offset_um + 2**40, int(index)])
+
+    def render(self, offset_m: float, *, index: int = 0) -> TwinImage:
+        """Render one frame with the rows at lateral offset ``offset_m`` (metres).
+
+        Parameters
+        ----------
+        offset_m : float
+            True lateral offset of the rows, metres, positive to the right.
+        index : int
+            Which of the images at this offset (a different random field).
+
+        Returns
+        -------
+        TwinImage
+        """
+        offset_m = check_finite(offset_m, "offset_m")
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
+            raise ValueError(f"index must be a non-negative int, got index={index!r}")
+        rng = self.rng_for(offset_m, index)
+        crop = self.crop
+        ch, cw = self._canvas_size
+
+        yaw_deg = float(rng.uniform(-self.vp_noise_deg, self.vp_noise_deg)) if self.vp_noise_deg else 0.0
+        tan_yaw = math.tan(math.radians(yaw_deg))
+
+        rgb = self._soil(rng)
+
+        # Distance of every canvas pixel's ground point from the nearest sowing
+        # line, for the inter-row area (weeds go where the crop is not).
+        row_x = self._ground_X - np.float32(offset_m) - np.float32(tan_yaw) * (self._ground_Y - np.float32(self._pivot_y))
+        dist_row = np.abs((row_x / np.float32(crop.row_spacing_m)) % 1.0 - np.float32(0.5)) * np.float32(crop.row_spacing_m)
+        ground_ok = np.isfinite(self._ground_Y)
+        inter_row = ground_ok & (dist_row > crop.plant_width_m / 2)
+
+        plants, counts = self._plant_items(rng, offset_m, tan_yaw)
+        weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row)
+
+        items = plants + weeds
+        items.sort(key=lambda it: -it[0])  # far to near
+        label = np.zeros((ch, cw), np.uint8)  # 1 crop, 2 weed
+        for item in items:
+            self._paint(rgb, label, item)
+
+        shade = flare = False
+        if self.shading:
+            shade, flare = self._light(rgb, rng)
+        noise = rng.normal(0.0, 2.5, size=rgb.shape).astype(np.float32)
+        rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
+
+        if self._maps is not None:
+            rgb = cv2.remap(rgb, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+            label = cv2.remap(label, *self._maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT)
+        else:
+            mx, my = self._margin
+            h, w = self.camera.size
+            rgb = np.ascontiguousarray(rgb[my:my + h, mx:mx + w])
+            label = np.ascontiguousarray(label[my:my + h, mx:mx + w])
+
+        n_inter = max(int(inter_row.sum()), 1)
+        params = dict(
+            seed=self.seed, index=int(index), yaw_deg=yaw_deg, n_plants=len(plants), **counts,
+            n_weeds=len(weeds),
+            weed_cover=float(weed_area) / n_inter, shade=shade, flare=flare,
+        )
+        return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
+
+    def crop_tint(self):
+        """Target tint (a*, b*) a user would pick on this field (section 2.1).
+
+        The mean (a*, b*) over the crop pixels of one calibration frame (offset
+        0, an index no data set uses), as if the user had drawn the region of
+        interest around the crop.
+        """
+        frame = self.render(0.0, index=_CALIBRATION_INDEX)
+        return target_tint(frame.rgb, roi=frame.mask_crop)
+
+    def dataset(self, offsets_m, per_offset: int = 50):
+        """Yield ``per_offset`` frames for each offset of ``offsets_m``, in order."""
+        offsets = np.atleast_1d(np.asarray(offsets_m, dtype=float))
+        if offsets.ndim != 1 or not np.isfinite(offsets).all():
+            raise ValueError(f"offsets_m must be a 1-D array of finite numbers, got {offsets_m!r}")
+        if isinstance(per_offset, bool) or not isinstance(per_offset, (int, np.integer)) or per_offset < 1:
+            raise ValueError(f"per_offset must be a positive int, got per_offset={per_offset!r}")
+        for off in offsets:
+            for k in range(per_offset):
+                yield self.render(float(off), index=k)
+
+    def row_lines(self, offset_m: float, yaw_deg: float = 0.0, *, n_points: int = 50):
+        """Ground-truth sowing lines projected into the captured image.
+
+        Returns
+        -------
+        lines : list of (n, 2) float ndarray
+            (u, v) pixel polylines, one per row crossing the view.
+        """
+        ys = np.linspace(self._y_near, self._y_far, n_points)
+        tan_yaw = math.tan(math.radians(yaw_deg))
+        s = self.crop.row_spacing_m
+        kmax = int(math.ceil((self._x_max + abs(offset_m)) / s)) + 1
+        out = []
+        h, w = self.camera.size
+        for k in range(-kmax, kmax):
+            X = offset_m + (k + 0.5) * s + tan_yaw * (ys - self._pivot_y)
+            u, v = self.camera.ground_to_image(X, ys, distorted=self.distorted)
+            keep = (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+            if keep.sum() >= 2:
+                out.append(np.stack([u[keep], v[keep]], axis=1))
+        return out
+
+    # ------------------------------------------------------------------ drawing
+    def _soil(self, rng):
+        ch, cw = self._canvas_size
+        base = np.array([rng.uniform(105, 140), rng.uniform(80, 100), rng.uniform(60, 78)], np.float32)
+        coarse = rng.normal(0, 1, (ch // 16 + 2, cw // 16 + 2)).astype(np.float32)
+        coarse = cv2.resize(coarse, (cw, ch), interpolation=cv2.INTER_CUBIC)
+        fine = rng.normal(0, 1, (ch // 2 + 1, cw // 2 + 1)).astype(np.float32)
+        fine = cv2.resize(fine, (cw, ch), interpolation=cv2.INTER_LINEAR)
+        tex = 9.0 * coarse + 7.0 * fine
+        rgb = base[None, None, :] * (1.0 + tex[..., None] / 100.0)
+        # brightness fades slightly with distance (haze), as in field photos
+        vv = np.linspace(1.04, 0.94, ch, dtype=np.float32)[:, None, None]
+        return rgb * vv
+
+    def _plant_items(self, rng, offset_m, tan_yaw):
+        crop = self.crop
+        s, p = crop.row_spacing_m, crop.plant_spacing_m
+        y0 = max(0.05, self._y_near - crop.plant_height_m)
+        y1 = self._y_far + 0.05
+        kmax = int(math.ceil((self._x_max + abs(offset_m) + abs(tan_yaw) * 3.0) / s)) + 1
+        xs_all, ys_all = [], []
+        n_missing = n_double = n_positions = 0
+        for k in range(-kmax, kmax):
+            phase = rng.uniform(0, p)
+            ys = np.arange(y0 + phase, y1, p)
+            n = ys.size
+            if n == 0:
+                continue
+            n_positions += n
+            ys = ys + rng.normal(0, 0.12 * p, n)  # in-row dither
+            xs = offset_m + (k + 0.5) * s + tan_yaw * (ys - self._pivot_y) + rng.normal(0, 0.012, n)
+            keep = rng.random(n) >= self.missing
+            n_missing += int((~keep).sum())
+            dbl = (rng.random(n) < self.double) & keep
+            n_double += int(dbl.sum())
+            ys_all += [ys[keep], ys[dbl] + rng.uniform(-0.3, 0.3, int(dbl.sum())) * p]
+            xs_all += [xs[keep], xs[dbl] + rng.normal(0, 0.015, int(dbl.sum()))]
+        xs, ys = np.concatenate(xs_all), np.concatenate(ys_all)
+        idx = rng.integers(len(self._plants), size=xs.size)
+        aspect = np.array([self._plants[i].aspect for i in idx])
+        size = rng.uniform(0.85, 1.15, xs.size)
+        # the plant's height is the crop's; its width is the crop's scaled by how
+        # much wider than the average this sprite is (its own shape is kept)
+        h_m = crop.plant_height_m * size
+        w_m = crop.plant_width_m * size * aspect / self._plant_mean_aspect
+        items = self._items(rng, xs, ys, h_m, w_m, self._plants, idx, label=1)
+        return items, dict(n_positions=n_positions, n_missing=n_missing, n_double=n_double)
+
+    def _items(self, rng, xs, ys, h_m, w_m, sprites, idx, label):
+        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint)."""
+        n = xs.size
+        if n == 0:
+            return []
+        z0 = np.zeros(n)
+        ub, vb = self._project(xs, ys, z0)
+        ut, vt = self._project(xs, ys, h_m)
+        ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
+        ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
+        # The billboard's up axis is the image of the plant's vertical axis, which
+        # leans outwards away from the image centre (verticals meet at the nadir);
+        # its across axis stays the image of the ground X direction (horizontal).
+        h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
+        angle = rng.uniform(-8.0, 8.0, n)
+        flip = rng.random(n) < 0.5
+        tint = rng.uniform(0.9, 1.1, (n, 3)) * rng.uniform(0.88, 1.12, (n, 1))
+        ch, cw = self._canvas_size
+        ok = (np.isfinite(ub) & np.isfinite(vt) & np.isfinite(ul) & np.isfinite(ur)
+              & (h_px >= 1.0) & (w_px >= 1.0)
+              & (ub + w_px >= 0) & (ub - w_px <= cw) & (vb >= 0) & (vb - h_px <= ch))
+        return [(float(ys[i]), label, sprites[idx[i]], float(ub[i]), float(vb[i]), float(w_px[i]),
+                 float(h_px[i]), float(ut[i] - ub[i]), float(angle[i]), bool(flip[i]), tint[i])
+                for i in np.flatnonzero(ok)]
+
+    def _weed_items(self, rng, offset_m, tan_yaw, inter_row):
+        """Weeds in the inter-row until they cover ``weed_cover`` of its pixels."""
+        target = self.weed_cover
+        if target <= 0:
+            return [], 0
+        ch, cw = self._canvas_size
+        n_inter = int(inter_row.sum())
+        covered = np.zeros((ch, cw), np.uint8)
+        s, wid = self.crop.row_spacing_m, self.crop.plant_width_m
+        items = []
+        area = 0
+        batch = 24
+        for _ in range(200):
+            ys = self._y_near + (self._y_far - self._y_near) * rng.random(batch) ** 1.6 - 0.05
+            # across: anywhere in the inter-row band, measured from the row line
+            across = rng.uniform(wid / 2, s - wid / 2, batch)
+            rows = rng.integers(-6, 6, batch)
+            xs = offset_m + rows * s + 0.5 * s + across + tan_yaw * (ys - self._pivot_y)
+            w_m = 0.05 + 0.25 * rng.random(batch) ** 2  # ground diameter of the weed
+            idx = rng.integers(len(self._weeds), size=batch)
+            aspect = np.array([self._weeds[i].aspect for i in idx])
+            h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance
+            new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
+            for it in new:
+                self._paint(None, covered, it)
+            items += new
+            area = int(np.count_nonzero((covered > 0) & inter_row))
+            if area >= target * n_inter:
+                break
+            # grow the batch as we learn how much one weed covers
+            per_weed = max(area / max(len(items), 1), 1.0)
+            batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
+        return items, area
+
+    def _paint(self, rgb, label, item):
+        """Paste one billboard sprite (affine warp of its pyramid level) into the canvas."""
+        _, lab, sprite, ub, vb, w_px, h_px, lean_px, angle, flip, tint = item
+        src = sprite.level_for(h_px)
+        sh, sw = src.shape[:2]
+        a = math.radians(angle)
+        ca, sa = math.cos(a), math.sin(a)
+        fl = -1.0 if flip else 1.0
+        # sprite pixel (c, r), base at (sw/2, sh): across axis to image horizontal,
+        # up axis along the plant's leaning vertical, a small random rotation about
+        # the base, then put at (ub, vb)
+        up_u, up_v = lean_px, -math.sqrt(max(h_px * h_px - lean_px * lean_px, 0.0))
+        A0 = np.array([[fl * w_px / sw, -up_u / sh], [0.0, -up_v / sh]])
+        A = np.array([[ca, -sa], [sa, ca]]) @ A0
+        t = np.array([ub, vb]) - A @ np.array([sw / 2.0, float(sh)])
+        corners = A @ np.array([[0, sw, sw, 0], [0, 0, sh, sh]], float) + t[:, None]
+        ch, cw = label.shape
+        x0 = max(int(math.floor(corners[0].min())), 0)
+        x1 = min(int(math.ceil(corners[0].max())) + 1, cw)
+        y0 = max(int(math.floor(corners[1].min())), 0)
+        y1 = min(int(math.ceil(corners[1].max())) + 1, ch)
+        if x1 <= x0 or y1 <= y0:
+            return
+        M = np.hstack([A, (t - [x0, y0])[:, None]])
+        patch = cv2.warpAffine(src, M, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
+        alpha = patch[..., 3] > 127
+        if not alpha.any():
+            return
+        label[y0:y1, x0:x1][alpha] = lab
+        if rgb is not None:
+            colour = patch[..., :3].astype(np.float32) * np.asarray(tint, np.float32)
+            rgb[y0:y1, x0:x1][alpha] = colour[alpha]
+
+    def _light(self, rgb, rng):
+        """Partial shadow (a soft-edged half-plane) and light flare, in place."""
+        ch, cw = self._canvas_size
+        shade = flare = False
+        gain = np.ones((ch, cw), np.float32)
+        if rng.random() < 0.5:
+            shade = True
+            ang = rng.uniform(0, 2 * math.pi)
+            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+            d = (xx - rng.uniform(0, cw)) * math.cos(ang) + (yy - rng.uniform(0, ch)) * math.sin(ang)
+            edge = 0.5 * (1.0 + np.tanh(d / (2.0 * rng.uniform(3, 15))))  # soft edge, no overflow
+            depth = rng.uniform(0.35, 0.6)
+            gain *= 1.0 - depth * edge
+            # shade is lit by the blue sky: cooler
+            cool = np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
+            rgb *= cool
+        if rng.random() < 0.3:
+            flare = True
+            fx, fy = rng.uniform(0, cw), rng.uniform(0, ch * 0.4)
+            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+            r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / (rng.uniform(0.2, 0.5) * cw) ** 2
+            add = rng.uniform(40, 90) * np.exp(-r2)
+            rgb += add[..., None]
+        rgb *= gain[..., None]
+        return shade, flare

@@ -1,0 +1,172 @@
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from rowlib import PAPER_DIST, Camera
+
+
+@pytest.fixture(scope="module")
+def cam():
+    return Camera.paper()
+
+
+def test_paper_camera_focal_lengths_from_fov(cam):
+    assert cam.size == (240, 320)
+    assert cam.fx == pytest.approx(160 / math.tan(math.radians(30)))
+    assert cam.fy == pytest.approx(120 / math.tan(math.radians(22.5)))
+    assert (cam.cx, cam.cy) == (159.5, 119.5)
+    assert cam.dist == PAPER_DIST
+
+
+def test_optical_axis_hits_ground_at_image_centre(cam):
+    # tilt 45 deg from 1.1 m: the axis meets the ground 1.1 m ahead
+    u, v = cam.ground_to_image(0.0, 1.1)
+    assert (float(u), float(v)) == pytest.approx((159.5, 119.5), abs=1e-9)
+
+
+def test_ground_to_image_matches_hand_pinhole():
+    cam = Camera(1.0, 30.0, (40.0, 50.0), (100, 200))
+    X, Y = 0.3, 2.0
+    t = math.radians(30)
+    # camera coordinates of the ground point (camera at height 1, tilted 30 deg)
+    xc = X
+    yc = -math.sin(t) * Y + math.cos(t) * 1.0
+    zc = math.cos(t) * Y + math.sin(t) * 1.0
+    u, v = cam.ground_to_image(X, Y, distorted=False)
+    assert float(u) == pytest.approx(cam.cx + cam.fx * xc / zc)
+    assert float(v) == pytest.approx(cam.cy + cam.fy * yc / zc)
+
+
+def test_rows_right_of_camera_appear_right(cam):
+    u_left, _ = cam.ground_to_image(-0.3, 1.0)
+    u_right, _ = cam.ground_to_image(0.3, 1.0)
+    assert u_left < cam.cx < u_right
+    _, v_near = cam.ground_to_image(0.0, 0.6)
+    _, v_far = cam.ground_to_image(0.0, 2.0)
+    assert v_far < v_near  # far ground is higher in the image
+
+
+@pytest.mark.parametrize("distorted", [True, False])
+def test_round_trip_image_ground_image(cam, distorted):
+    uu, vv = np.meshgrid(np.linspace(0, 319, 17), np.linspace(0, 239, 13))
+    X, Y = cam.image_to_ground(uu, vv, distorted=distorted)
+    u2, v2 = cam.ground_to_image(X, Y, distorted=distorted)
+    assert np.max(np.hypot(u2 - uu, v2 - vv)) < 0.01
+
+
+def test_round_trip_ground_image_ground(cam):
+    X, Y = np.meshgrid(np.linspace(-0.6, 0.6, 7), np.linspace(0.5, 2.5, 9))
+    u, v = cam.ground_to_image(X, Y)
+    X2, Y2 = cam.image_to_ground(u, v)
+    assert np.max(np.hypot(X2 - X, Y2 - Y)) < 1e-6
+
+
+def test_points_behind_camera_are_nan(cam):
+    u, v = cam.ground_to_image([0.0, 0.0], [1.0, -1.0], [0.0, 3.0])
+    assert np.isfinite(u[0]) and np.isnan(u[1]) and np.isnan(v[1])
+
+
+def test_rays_above_horizon_do_not_reach_ground():
+    cam = Camera(1.0, 10.0, (60.0, 60.0), (100, 100))  # top of the view is above the horizon
+    X, Y = cam.image_to_ground([50.0, 50.0], [0.0, 99.0], distorted=False)
+    assert np.isnan(Y[0]) and np.isfinite(Y[1])
+
+
+def test_barrel_distortion_pulls_corners_inwards(cam):
+    u_d, v_d = cam.ground_to_image(-0.8, 2.4, distorted=True)
+    u_i, v_i = cam.ground_to_image(-0.8, 2.4, distorted=False)
+    r_d = math.hypot(u_d - cam.cx, v_d - cam.cy)
+    r_i = math.hypot(u_i - cam.cx, v_i - cam.cy)
+    assert r_d < r_i
+
+
+def test_distort_then_undistort_is_identity_away_from_borders(cam):
+    rng = np.random.default_rng(0)
+    small = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    img = cv2.resize(small, (320, 240), interpolation=cv2.INTER_CUBIC)  # smooth test image
+    back = cam.undistort(cam.distort(img))
+    inner = (slice(30, 210), slice(40, 280))
+    err = np.abs(back[inner].astype(int) - img[inner].astype(int))
+    assert err.mean() < 2.0 and np.percentile(err, 99) < 12
+
+
+def test_undistort_maps_are_cached(cam):
+    assert cam._undistort_maps is cam._undistort_maps
+
+
+def test_undistort_mask_stays_bool(cam):
+    mask = np.zeros((240, 320), bool)
+    mask[100:140, 150:170] = True
+    out = cam.undistort(mask)
+    assert out.dtype == bool and out.shape == mask.shape and 0 < out.sum()
+
+
+def test_undistort_wrong_size_raises(cam):
+    with pytest.raises(ValueError, match="camera's size"):
+        cam.undistort(np.zeros((100, 100), np.uint8))
+
+
+def test_from_opencv_reproduces_projection(cam):
+    other = Camera.from_opencv(cam.K, cam.dist_coeffs, cam.size, cam.height_m, cam.tilt_deg)
+    assert other.fov_deg == pytest.approx(cam.fov_deg)
+    u1, v1 = cam.ground_to_image(0.2, 1.5)
+    u2, v2 = other.ground_to_image(0.2, 1.5)
+    assert (float(u2), float(v2)) == pytest.approx((float(u1), float(v1)))
+
+
+def test_from_opencv_rejects_rational_terms(cam):
+    with pytest.raises(ValueError, match="k1, k2, p1, p2, k3"):
+        Camera.from_opencv(cam.K, [0.1, 0, 0, 0, 0, 0.3], cam.size, 1.1, 45)
+
+
+def test_resized_keeps_the_optics(cam):
+    big = cam.resized((480, 640))
+    assert big.size == (480, 640) and big.dist == cam.dist
+    u1, v1 = cam.ground_to_image(0.3, 1.7)
+    u2, v2 = big.ground_to_image(0.3, 1.7)
+    # the same ground point lands on the same relative position (pixel centres scale about -0.5)
+    assert (u2 + 0.5) / 640 == pytest.approx((u1 + 0.5) / 320, abs=1e-9)
+    assert (v2 + 0.5) / 480 == pytest.approx((v1 + 0.5) / 240, abs=1e-9)
+
+
+def test_period_px_shrinks_with_distance(cam):
+    p = cam.period_px([239, 120, 0], 0.75)
+    assert p[0] > p[1] > p[2] > 0
+
+
+def test_ground_homography_maps_ground_grid():
+    cam = Camera.paper(distorted=False)
+    H, (w, h) = cam.ground_homography(x_range_m=(-1.0, 1.0), y_range_m=(0.5, 2.0), px_per_m=100)
+    assert (w, h) == (200, 150)
+    X, Y = np.array([-0.5, 0.0, 0.4]), np.array([0.7, 1.2, 1.9])
+    u, v = cam.ground_to_image(X, Y, distorted=False)
+    dst = cv2.perspectiveTransform(np.stack([u, v], 1).reshape(-1, 1, 2), H).reshape(-1, 2)
+    assert dst[:, 0] == pytest.approx((X + 1.0) * 100, abs=1e-3)
+    assert dst[:, 1] == pytest.approx((2.0 - Y) * 100, abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(height_m=1.1, tilt_deg=0.0), "tilt_deg"),
+        (dict(height_m=1.1, tilt_deg=90.0), "tilt_deg"),
+        (dict(height_m=-1.0, tilt_deg=45.0), "height_m"),
+        (dict(height_m=float("nan"), tilt_deg=45.0), "height_m"),
+        (dict(height_m=1.1, tilt_deg=45.0, fov_deg=(0.0, 60.0)), "fov_deg"),
+        (dict(height_m=1.1, tilt_deg=45.0, fov_deg=(45.0, 180.0)), "fov_deg"),
+        (dict(height_m=1.1, tilt_deg=45.0, size=(0, 320)), "size"),
+        (dict(height_m=1.1, tilt_deg=45.0, size=(240,)), "size"),
+        (dict(height_m=1.1, tilt_deg=45.0, dist=(0.1, 0.0)), "dist"),
+        (dict(height_m=1.1, tilt_deg=45.0, dist=(float("inf"), 0, 0, 0, 0)), "dist"),
+    ],
+)
+def test_bad_camera_raises_naming_the_field(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Camera(**kwargs)
+
+
+def test_camera_is_frozen(cam):
+    with pytest.raises(AttributeError):
+        cam.height_m = 2.0

@@ -1,0 +1,139 @@
+import numpy as np
+import pytest
+
+from rowlib import Camera, Crop, FieldTwin
+
+
+@pytest.fixture(scope="module")
+def cam():
+    return Camera.paper()
+
+
+def test_same_seed_gives_byte_identical_images(cam):
+    a = FieldTwin(cam, Crop.maize(), weed_cover=0.2, seed=3).render(0.04, index=2)
+    b = FieldTwin(cam, Crop.maize(), weed_cover=0.2, seed=3).render(0.04, index=2)
+    assert a.rgb.tobytes() == b.rgb.tobytes()
+    assert np.array_equal(a.mask_crop, b.mask_crop) and np.array_equal(a.mask_weed, b.mask_weed)
+    assert a.params == b.params
+
+
+def test_images_do_not_depend_on_order(cam):
+    twin = FieldTwin(cam, Crop.soybean(), seed=1)
+    later = list(twin.dataset([0.0, 0.05], per_offset=2))[3]
+    alone = FieldTwin(cam, Crop.soybean(), seed=1).render(0.05, index=1)
+    assert later.rgb.tobytes() == alone.rgb.tobytes()
+
+
+def test_different_seeds_and_indices_differ(cam):
+    twin = FieldTwin(cam, Crop.maize(), seed=0)
+    a, b = twin.render(0.0, index=0), twin.render(0.0, index=1)
+    c = FieldTwin(cam, Crop.maize(), seed=1).render(0.0, index=0)
+    assert not np.array_equal(a.rgb, b.rgb) and not np.array_equal(a.rgb, c.rgb)
+
+
+def test_output_types_and_disjoint_masks(cam):
+    img = FieldTwin(cam, Crop.maize(), weed_cover=0.4, seed=0).render(-0.1)
+    assert img.rgb.shape == (240, 320, 3) and img.rgb.dtype == np.uint8
+    assert img.mask_crop.dtype == bool and img.mask_weed.shape == (240, 320)
+    assert not (img.mask_crop & img.mask_weed).any()
+    assert img.mask_crop.any() and img.mask_weed.any()
+    assert img.offset_m == -0.1
+
+
+@pytest.mark.parametrize("crop", [Crop.maize(), Crop.soybean()], ids=lambda c: c.name)
+@pytest.mark.parametrize("offset_m", [-0.2, -0.08, 0.0, 0.12, 0.2])
+def test_vegetation_lies_on_the_projected_rows(cam, crop, offset_m):
+    """Pins the sign convention: positive offsets move the rows to the right."""
+    twin = FieldTwin(cam, crop, weed_cover=0.0, missing=0.0, vp_noise_deg=0.0, shading=False, seed=5)
+    masks = [twin.render(offset_m, index=i).mask_crop for i in range(6)]
+    band = slice(200, 240)  # near the bottom: plant bases, little occlusion
+    hist = np.mean([m[band].mean(axis=0) for m in masks], axis=0)
+    v = 220.0
+    X, Y = cam.image_to_ground(cam.cx, v)
+    s = crop.row_spacing_m
+    on_row, off_row = [], []
+    for k in range(-3, 3):
+        u_row, _ = cam.ground_to_image(offset_m + (k + 0.5) * s, Y)
+        u_mid, _ = cam.ground_to_image(offset_m + (k + 1.0) * s, Y)  # half-way between rows
+        for u, out in ((u_row, on_row), (u_mid, off_row)):
+            if 40 <= u <= 280:  # the central part: at the borders leaning plants cover the inter-row
+                c = int(round(float(u)))
+                out.append(hist[c - 4:c + 5].mean())
+    assert on_row and off_row
+    assert min(on_row) > 2.5 * max(off_row) + 0.05, (on_row, off_row)
+
+
+def test_weed_cover_is_controlled(cam):
+    for cover in (0.05, 0.2, 0.6):
+        img = FieldTwin(cam, Crop.maize(), weed_cover=cover, seed=2).render(0.0)
+        assert img.params["weed_cover"] == pytest.approx(cover, abs=0.04)
+    none = FieldTwin(cam, Crop.maize(), weed_cover=0.0, seed=2).render(0.0)
+    assert not none.mask_weed.any() and none.params["n_weeds"] == 0
+
+
+def test_missing_and_double_plants(cam):
+    twin = FieldTwin(cam, Crop.soybean(), missing=0.4, double=0.1, seed=0)
+    p = twin.render(0.0).params
+    assert p["n_missing"] / p["n_positions"] == pytest.approx(0.4, abs=0.05)
+    assert p["n_double"] > 0
+    full = FieldTwin(cam, Crop.soybean(), missing=0.0, seed=0).render(0.0)
+    assert full.params["n_missing"] == 0 and full.mask_crop.sum() > twin.render(0.0).mask_crop.sum()
+
+
+def test_vp_noise_rotates_the_rows(cam):
+    yaws = [FieldTwin(cam, Crop.maize(), vp_noise_deg=5.0, seed=0).render(0.0, index=i).params["yaw_deg"]
+            for i in range(20)]
+    assert max(abs(y) for y in yaws) <= 5.0 and np.std(yaws) > 1.0
+    assert FieldTwin(cam, Crop.maize(), vp_noise_deg=0.0).render(0.0).params["yaw_deg"] == 0.0
+
+
+def test_distortion_bends_the_rows(cam):
+    def straightness_px(line):  # largest distance from the best straight line u = a v + b
+        coef = np.polyfit(line[:, 1], line[:, 0], 1)
+        return np.abs(np.polyval(coef, line[:, 1]) - line[:, 0]).max()
+
+    ideal = FieldTwin(cam, Crop.maize(), distorted=False, seed=0).row_lines(0.0)
+    bent = FieldTwin(cam, Crop.maize(), distorted=True, seed=0).row_lines(0.0)
+    assert max(straightness_px(line) for line in ideal) < 1e-6
+    assert max(straightness_px(line) for line in bent) > 1.0
+
+
+def test_dataset_order_and_count(cam):
+    twin = FieldTwin(cam, Crop.maize(), seed=0)
+    items = list(twin.dataset([0.1, -0.1], per_offset=2))
+    assert [i.offset_m for i in items] == [0.1, 0.1, -0.1, -0.1]
+    assert [i.params["index"] for i in items] == [0, 1, 0, 1]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(weed_cover=1.5), "weed_cover"),
+        (dict(weed_cover=-0.1), "weed_cover"),
+        (dict(missing=float("nan")), "missing"),
+        (dict(double=2.0), "double"),
+        (dict(vp_noise_deg=-1.0), "vp_noise_deg"),
+        (dict(seed=-1), "seed"),
+        (dict(seed=1.5), "seed"),
+    ],
+)
+def test_bad_parameters_are_rejected(cam, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        FieldTwin(cam, Crop.maize(), **kwargs)
+
+
+def test_bad_types_and_offsets_are_rejected(cam):
+    with pytest.raises(TypeError, match="camera"):
+        FieldTwin("camera", Crop.maize())
+    twin = FieldTwin(cam, Crop.maize())
+    with pytest.raises(ValueError, match="offset_m"):
+        twin.render(float("nan"))
+    with pytest.raises(ValueError, match="index"):
+        twin.render(0.0, index=-1)
+    with pytest.raises(ValueError, match="per_offset"):
+        list(twin.dataset([0.0], per_offset=0))
+
+
+def test_missing_sprite_folder_is_a_clear_error(cam, tmp_path):
+    with pytest.raises((FileNotFoundError, ValueError), match="maize"):
+        FieldTwin(cam, Crop.maize(), plants_dir=tmp_path)
