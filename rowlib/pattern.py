@@ -41,7 +41,7 @@ __all__ = ["PatternMatcher", "template_offsets", "PROFILES"]
 #: Cross-sections of the plant volume around a sowing line.
 PROFILES = ("ellipse", "box", "diamond")
 #: Heights sampled along each ray through the plant layer when building templates.
-_N_HEIGHTS = 32
+_N_HEIGHTS = 16
 
 
 def template_offsets(row_spacing_m: float, *, fine_step_m=0.01, fine_range_m=0.20, coarse_step_m=0.025):

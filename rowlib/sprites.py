@@ -379,7 +379,7 @@ def make_maize(rng, *, size_px=160):
     rng = np.random.default_rng(rng)
 
     hsv = (rng.uniform(84.0, 100.0), rng.uniform(0.55, 0.70), rng.uniform(0.50, 0.66))
-    n_leaves = int(rng.integers(8, 13))
+    n_leaves = int(rng.integers(10, 15))
     stem_cm = rng.uniform(10.0, 20.0)
     longest_cm = rng.uniform(30.0, 42.0)
     # azimuth of the leaf plane, radians from across the view: any direction,
@@ -401,7 +401,7 @@ def make_maize(rng, *, size_px=160):
         else:
             rise = float(np.clip(50 - 35 * x + rng.normal(0, 7), 8, 80))
             bend = float(np.clip(90 - 50 * x + rng.normal(0, 15), 15, 150))
-            width = length * rng.uniform(0.18, 0.24)
+            width = length * rng.uniform(0.32, 0.42)
         azimuth = plane + first_side + i * math.pi + rng.normal(0.0, 0.2)
         base = (lean[0] * height / stem_cm, lean[1] * height / stem_cm, height)
         groups.append(_strap_leaf(

@@ -1,0 +1,75 @@
+"""Figures of merit of a measurement sweep (paper section 2.5).
+
+The paper's *precision* is twice the mean, over the displacements, of the
+standard deviation of the estimates at each displacement (about the spread of
+95 % of the measurements); *r^2* is the coefficient of determination of the
+estimates against the true displacement (a linear regression,
+``scipy.stats.linregress``). We add the mean absolute error and the bias (mean
+error), which the paper leaves out, and the mean confidence.
+
+Standard deviations are sample standard deviations (``ddof=1``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy.stats import linregress
+
+__all__ = ["summarize", "precision_mm", "METRICS"]
+
+#: Columns of :func:`summarize`, in order.
+METRICS = ("precision_mm", "r2", "mae_mm", "bias_mm", "confidence", "n_images")
+
+
+def precision_mm(true_m, estimate_m) -> float:
+    """2 x mean over displacements of the std of the estimates, millimetres."""
+    df = pd.DataFrame({"true": np.asarray(true_m, float), "est": np.asarray(estimate_m, float)})
+    std = df.groupby("true")["est"].std(ddof=1)
+    if std.isna().any():
+        raise ValueError("precision needs at least two estimates at every displacement")
+    return float(2000.0 * std.mean())
+
+
+def summarize(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant")) -> pd.DataFrame:
+    """Precision, r^2, MAE, bias and mean confidence of each group of a sweep.
+
+    Parameters
+    ----------
+    df : DataFrame
+        One row per image and algorithm, with columns ``offset_m`` (true),
+        ``estimate_m``, ``confidence`` and the ``by`` columns.
+    by : sequence of str
+        Grouping columns.
+
+    Returns
+    -------
+    DataFrame
+        Indexed by ``by``, columns :data:`METRICS`.
+
+    Examples
+    --------
+    >>> df = pd.DataFrame(dict(g=1, offset_m=[0.0, 0.0, 0.1, 0.1], estimate_m=[0.0, 0.002, 0.1, 0.102],
+    ...                        confidence=0.5))
+    >>> round(float(summarize(df, by=["g"])["precision_mm"].iloc[0]), 3)
+    2.828
+    """
+    missing = {"offset_m", "estimate_m", "confidence", *by} - set(df.columns)
+    if missing:
+        raise ValueError(f"summarize: missing columns {sorted(missing)}")
+    rows = {}
+    for key, g in df.groupby(list(by), sort=False):
+        err = g["estimate_m"] - g["offset_m"]
+        fit = linregress(g["offset_m"], g["estimate_m"])
+        rows[key] = dict(
+            precision_mm=precision_mm(g["offset_m"], g["estimate_m"]),
+            r2=float(fit.rvalue**2),
+            mae_mm=float(1000.0 * err.abs().mean()),
+            bias_mm=float(1000.0 * err.mean()),
+            confidence=float(g["confidence"].mean()),
+            n_images=int(len(g)),
+        )
+    out = pd.DataFrame.from_dict(rows, orient="index")
+    out.index = pd.MultiIndex.from_tuples(out.index, names=list(by)) if len(by) > 1 else pd.Index(
+        [k[0] if isinstance(k, tuple) else k for k in out.index], name=by[0])
+    return out[list(METRICS)]

@@ -1,0 +1,256 @@
+"""Tests of rowlib.crbd: CRBD files, the CRDA score and the command line.
+
+The benchmark itself is never part of the repository: the tests that need it
+read it from ``../shared/crbd-train`` next to the repo and skip when absent.
+"""
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rowlib import crbd
+from rowlib.crbd import GroundTruth, crda
+
+CRBD = crbd.DEFAULT_CRBD_DIR
+needs_crbd = pytest.mark.skipif(
+    not (CRBD / "Images").is_dir(), reason=f"CRBD tuning split not found at {CRBD} (not bundled with rowlib)"
+)
+
+
+def gt_const(c=0.0, d=50.0, v0=0, h=240):
+    return GroundTruth(v0=v0, c_px=np.full(h - v0, c), d_px=np.full(h - v0, d))
+
+
+def rows_of(gt, first):
+    """Rows first, first + 1, first + 2 of a ground truth, on every image row."""
+    h = gt.v0 + len(gt.c_px)
+    out = np.zeros((h, 3))
+    out[gt.v0:] = np.stack([gt.row_x(first + j) for j in range(3)], axis=1)
+    return out
+
+
+# --- CRDA on hand-built cases ---------------------------------------------
+
+
+def test_crda_perfect_is_one():
+    gt = gt_const(c=-7.0, d=42.0, v0=10)
+    assert crda(rows_of(gt, -1), gt) == 1.0
+
+
+def test_crda_off_by_tenth_of_spacing_is_zero():
+    gt = gt_const(d=50.0)
+    assert crda(rows_of(gt, -1) + 0.1 * 50.0, gt) == 0.0
+    assert crda(rows_of(gt, -1) - 0.1 * 50.0, gt) == 0.0
+
+
+def test_crda_exact_partial_value():
+    gt = gt_const(d=50.0)
+    # off by 0.05 d: s = 1 - 0.5**2 = 0.75 on every row
+    assert crda(rows_of(gt, -1) + 2.5, gt) == pytest.approx(0.75)
+    # one of the three rows off by > 0.1 d: 2/3
+    u = rows_of(gt, -1)
+    u[:, 2] += 20.0
+    assert crda(u, gt) == pytest.approx(2 / 3)
+
+
+@pytest.mark.parametrize("first", [-4, -3, -1, 0, 2])
+def test_crda_shift_invariance_within_nine_rows(first):
+    # Any three adjacent ground-truth rows among the nine (k = -3..3) score 1.
+    gt = gt_const(c=3.0, d=40.0)
+    assert crda(rows_of(gt, first), gt) == 1.0
+
+
+def test_crda_shift_beyond_nine_rows_is_zero():
+    gt = gt_const(d=40.0)
+    assert crda(rows_of(gt, 3), gt) == 0.0  # rows 3, 4, 5: k = 4 is not allowed
+    assert crda(rows_of(gt, 3), gt, max_shift=4) == 1.0
+
+
+def test_crda_uses_lines_v0_only():
+    gt = gt_const(d=50.0, v0=200)
+    u = rows_of(gt, -1)
+    u[:200] = 1e6  # rows above v0 are not scored
+    assert crda(u, gt) == 1.0
+
+
+def test_crda_spacing_varies_per_line():
+    v0, h = 0, 240
+    d = np.linspace(10, 100, h)
+    gt = GroundTruth(v0=v0, c_px=np.zeros(h), d_px=d)
+    u = rows_of(gt, -1) + 0.05 * d[:, None]
+    assert crda(u, gt) == pytest.approx(0.75)
+
+
+def test_crda_bad_shape():
+    with pytest.raises(ValueError, match="rows_x"):
+        crda(np.zeros((240, 2)), gt_const())
+
+
+# --- files ------------------------------------------------------------------
+
+
+def test_ground_truth_parser(tmp_path):
+    p = tmp_path / "crop_row_007.crp"
+    p.write_text("-7.5\t42.0\n-7.0\t43.0\n")
+    gt = crbd.read_ground_truth(p)
+    assert gt.v0 == 238
+    assert gt.v.tolist() == [238, 239]
+    assert gt.row_x(1).tolist() == [160 - 7.5 + 42.0, 160 - 7.0 + 43.0]
+
+
+@pytest.mark.parametrize("text", ["", "1 2 3\n", "a b\n", "1\t-2\n"])
+def test_ground_truth_parser_rejects(tmp_path, text):
+    p = tmp_path / "crop_row_007.crp"
+    p.write_text(text)
+    with pytest.raises(crbd.CrbdError, match="crop_row_007"):
+        crbd.read_ground_truth(p)
+
+
+def test_rows_round_trip(tmp_path):
+    u = np.random.default_rng(1).uniform(0, 320, (240, 3))
+    p = tmp_path / "crop_row_001.txt"
+    crbd.write_rows(p, u)
+    assert np.allclose(crbd.read_rows(p), u, atol=1e-5)
+    assert [q.name for q in tmp_path.iterdir()] == ["crop_row_001.txt"]  # no temp file left
+    lines = p.read_text().splitlines()
+    assert len(lines) == 240 and len(lines[0].split("\t")) >= 3
+
+
+def test_list_images_mixed_case(tmp_path):
+    for name in ("crop_row_001.JPG", "crop_row_010.jpg", "notes.txt"):
+        (tmp_path / name).write_bytes(b"x")
+    assert list(crbd.list_images(tmp_path)) == [1, 10]
+
+
+def test_list_images_empty(tmp_path):
+    with pytest.raises(crbd.CrbdError, match="no CRBD image"):
+        crbd.list_images(tmp_path)
+
+
+def test_read_image_garbage(tmp_path):
+    p = tmp_path / "crop_row_001.JPG"
+    p.write_bytes(b"not a jpeg")
+    with pytest.raises(crbd.CrbdError, match="crop_row_001.JPG"):
+        crbd.read_image(p)
+
+
+def test_segment_crbd_bad_input():
+    with pytest.raises(TypeError, match="rgb"):
+        crbd.segment_crbd(np.zeros((4, 4, 3), float))
+    with pytest.raises(ValueError, match="median_px"):
+        crbd.segment_crbd(np.zeros((4, 4, 3), np.uint8), median_px=4)
+
+
+def test_cumulative_histogram():
+    levels, frac = crbd.cumulative_histogram([0.0, 0.5, 1.0], n_bins=4)
+    assert levels.tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert frac.tolist() == pytest.approx([1.0, 2 / 3, 2 / 3, 1 / 3, 1 / 3])
+
+
+def test_anomalies_keep_shape():
+    img = np.random.default_rng(0).integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    assert crbd.rotate_image(img, 30).shape == img.shape
+    out = crbd.crossed_sowing(img, 45)
+    assert out.shape == img.shape and out.dtype == np.uint8
+    assert np.array_equal(crbd.rotate_image(img, 0), img)
+
+
+# --- the real tuning split ----------------------------------------------------
+
+
+@needs_crbd
+def test_tmgem_mean_crda_is_0765():
+    scores = crbd.score_folder(CRBD / "TMGEM", CRBD / "GT")
+    assert len(scores) == 56
+    assert round(float(np.mean(list(scores.values()))), 3) == 0.765
+
+
+@needs_crbd
+def test_method_beats_tmgem_on_tuning_split():
+    # Regression guard for issue 5's target: mean CRDA >= 0.80 with one set of
+    # parameters (TMGEM: 0.765 with the same metric).
+    table = crbd.evaluate(CRBD)
+    assert len(table) == 56
+    assert table.crda.mean() >= 0.80
+    assert table.crda.mean() > table.crda_tmgem.mean()
+
+
+@needs_crbd
+def test_classification_covers_images():
+    cls = crbd.read_classification(CRBD / "classification.tsv")
+    assert set(cls) == set(crbd.list_images(CRBD / "Images"))
+    assert set(cls.values()) == {1, 2}
+
+
+# --- command line ---------------------------------------------------------------
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "rowlib.crbd", *map(str, args)], capture_output=True, text=True, cwd=crbd.REPO_ROOT
+    )
+
+
+@needs_crbd
+def test_cli_predict_score_round_trip(tmp_path):
+    images = tmp_path / "Images"
+    gt = tmp_path / "GT"
+    images.mkdir()
+    gt.mkdir()
+    for n, path in list(crbd.list_images(CRBD / "Images").items())[:3]:
+        shutil.copy(path, images / path.name)
+        shutil.copy(CRBD / "GT" / f"crop_row_{n:03d}.crp", gt)
+    out = tmp_path / "pred"
+    r = run_cli("predict", images, out)
+    assert r.returncode == 0, r.stderr
+    files = sorted(p.name for p in out.iterdir())
+    assert len(files) == 3 and all(f.endswith(".txt") for f in files)
+    rows = crbd.read_rows(out / files[0])
+    assert rows.shape == (240, 3) and np.all(np.diff(rows, axis=1) > 0)  # left to right
+    r = run_cli("score", out, gt)
+    assert r.returncode == 0, r.stderr
+    assert "mean CRDA" in r.stdout and "median CRDA" in r.stdout
+
+
+def test_cli_empty_folder(tmp_path):
+    r = run_cli("predict", tmp_path, tmp_path / "out")
+    assert r.returncode != 0
+    assert "no CRBD image" in r.stderr
+
+
+def test_cli_missing_folder(tmp_path):
+    r = run_cli("score", tmp_path / "nope", tmp_path)
+    assert r.returncode != 0
+    assert "pred_dir" in r.stderr
+
+
+def test_cli_unreadable_image(tmp_path):
+    (tmp_path / "crop_row_001.JPG").write_bytes(b"\x00garbage\xff" * 10)
+    r = run_cli("predict", tmp_path, tmp_path / "out")
+    assert r.returncode != 0
+    assert "crop_row_001.JPG" in r.stderr
+
+
+def test_cli_unreadable_image_keeps_earlier_results(tmp_path):
+    rng = np.random.default_rng(0)
+    import cv2
+
+    good = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
+    cv2.imwrite(str(tmp_path / "crop_row_001.JPG"), good)
+    (tmp_path / "crop_row_002.JPG").write_bytes(b"garbage")
+    r = run_cli("predict", tmp_path, tmp_path / "out")
+    assert r.returncode != 0 and "crop_row_002.JPG" in r.stderr
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["crop_row_001.txt"]
+
+
+def test_cli_missing_ground_truth(tmp_path):
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    crbd.write_rows(pred / "crop_row_005.txt", np.tile([100.0, 160.0, 220.0], (240, 1)))
+    (tmp_path / "GT").mkdir()
+    r = run_cli("score", pred, tmp_path / "GT")
+    assert r.returncode != 0
+    assert "missing ground truth" in r.stderr and "crop_row_005.crp" in r.stderr
