@@ -11,7 +11,7 @@ NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
 
 .DEFAULT_GOAL := help
-.PHONY: help env plants figures test clean
+.PHONY: help env plants figures test check bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-zA-Z_-]*:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 12
@@ -40,6 +40,12 @@ results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py)
 
 test: $(STAMP)  ## run the unit tests
 	$(PY) -m pytest -q
+
+bench: $(STAMP)  ## time the fast path against the reference in one run (CI smoke: make bench BENCH_ARGS=--smoke)
+	$(PY) bench/bench.py $(BENCH_ARGS)
+
+check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
+	$(PY) -m rowlib.check
 
 clean:  ## remove caches and executed notebooks (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache

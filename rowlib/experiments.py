@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import multiprocessing
 import os
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from functools import lru_cache
@@ -76,7 +77,8 @@ class Variant:
 
     ``options`` are extra keyword arguments of the algorithm, as a sorted
     tuple of (name, value) pairs, for the side studies (median filter on or
-    off, a wrong plant height...).
+    off...); ``plant_height_factor`` and ``plant_width_factor`` scale the
+    pattern templates' plant volume from the crop's (a wrong guess of the plants).
     """
 
     algorithm: str
@@ -113,6 +115,11 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop):
         cls = MultiBandHistogram if variant.algorithm == "Hists" else SingleHistogram
         return cls(camera, crop, undistort=variant.variant == "No Dist.", **opts)
     if variant.algorithm == "Pattern":
+        # a wrong guess of the plants: template volume scaled from the crop's
+        for name in ("height", "width"):
+            factor = opts.pop(f"plant_{name}_factor", None)
+            if factor is not None:
+                opts[f"plant_{name}_m"] = getattr(crop, f"plant_{name}_m") * float(factor)
         lines = {"All Lines": None, "20 Lines": 20, "10 Lines": 10}.get(variant.variant, "bad")
         if lines == "bad":
             raise ValueError(f"unknown pattern variant {variant.variant!r}")
@@ -253,7 +260,10 @@ def run_sweeps(sweeps, *, executor: Executor | None = None, workers: int | None 
                 bar.update()
     else:
         own = executor is None
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) if own else executor
+        # forkserver, not fork: OpenCV's thread pool does not survive a fork once
+        # it has run in the parent, and the forked workers would hang
+        pool = (ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                    mp_context=multiprocessing.get_context("forkserver")) if own else executor)
         try:
             futures = {pool.submit(_cached_task, sweep, off, cache): i for i, (sweep, off) in enumerate(tasks)}
             for fut in as_completed(futures):

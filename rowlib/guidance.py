@@ -72,7 +72,8 @@ class Guidance:
         else:
             self.algorithm = MultiBandHistogram(camera, crop, undistort=undistort, **options)
         # validate the segmentation parameters now, not on the first frame
-        segment_lab(np.zeros((1, 1, 3), np.uint8), target_ab=target_ab or (0.0, 0.0), radius_ab=radius_ab)
+        segment_lab(np.zeros((1, 1, 3), np.uint8), target_ab=(0.0, 0.0) if target_ab is None else target_ab,
+                    radius_ab=radius_ab)
 
     def segment(self, rgb):
         """The plant mask of one RGB frame (section 2.1)."""

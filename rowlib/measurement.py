@@ -77,7 +77,8 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None):
         NaN for bins that received no column.
     phase : float
         Phase of the maximum in periods, in [-0.5, 0.5): the rows sit
-        ``phase * period`` to the right of the reference.
+        ``phase * period`` to the right of the reference. It is the phase of
+        the fundamental of the folded histogram (see the code comment).
     """
     hist = np.asarray(hist, dtype=float)
     n_bins = max(int(round(period_px)), 2)
@@ -91,8 +92,17 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None):
         mean_hist = np.where(counts > 0, sums / np.where(counts > 0, counts, 1), np.nan)
     if np.all(np.isnan(mean_hist)):
         return mean_hist, 0.0
-    k = int(np.nanargmax(mean_hist))
-    return mean_hist, float(wrap_phase((k + 0.5) / n_bins))
+    # The position of the maximum, as the phase of the fundamental of the
+    # folded histogram (its circular centroid). For a symmetric row profile the
+    # two coincide; unlike an argmax, it does not jump between the bins of the
+    # flat top that a wide row gives, nor follow single noisy bins.
+    ok = ~np.isnan(mean_hist)
+    angle = 2 * np.pi * (np.flatnonzero(ok) + 0.5) / n_bins
+    h = mean_hist[ok]
+    z = np.sum(h * np.exp(1j * angle))
+    if abs(z) < 1e-12 * max(float(np.abs(h).sum()), 1e-300):
+        return mean_hist, 0.0
+    return mean_hist, float(wrap_phase(np.angle(z) / (2 * np.pi)))
 
 
 def circular_mean_phase(phases) -> float:

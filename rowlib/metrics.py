@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import linregress
 
-__all__ = ["summarize", "precision_mm", "METRICS"]
+__all__ = ["summarize", "precision_mm", "confidence_threshold", "METRICS"]
 
 #: Columns of :func:`summarize`, in order.
 METRICS = ("precision_mm", "r2", "mae_mm", "bias_mm", "confidence", "n_images")
@@ -73,3 +73,34 @@ def summarize(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant")
     out.index = pd.MultiIndex.from_tuples(out.index, names=list(by)) if len(by) > 1 else pd.Index(
         [k[0] if isinstance(k, tuple) else k for k in out.index], name=by[0])
     return out[list(METRICS)]
+
+
+def confidence_threshold(error_m, confidence, *, max_error_m: float = 0.03):
+    """One confidence threshold below which a measurement is rejected (section 3.3).
+
+    A frame is *good* when its absolute error is at most ``max_error_m``. The
+    threshold is the confidence value that best separates good frames (kept:
+    confidence >= threshold) from bad ones (rejected), maximising the balanced
+    accuracy (mean of the fraction of good frames kept and of bad frames
+    rejected).
+
+    Returns
+    -------
+    threshold : float
+    balanced_accuracy : float
+    kept_good, rejected_bad : float
+        Fractions at that threshold.
+    """
+    err = np.abs(np.asarray(error_m, float))
+    conf = np.asarray(confidence, float)
+    good = err <= max_error_m
+    if good.all() or not good.any():
+        raise ValueError("confidence_threshold needs both good and bad frames")
+    best = (-1.0, 0.0, 0.0, 0.0)
+    for t in np.unique(conf):
+        kept = conf >= t
+        tpr, tnr = kept[good].mean(), (~kept[~good]).mean()
+        score = 0.5 * (tpr + tnr)
+        if score > best[0]:
+            best = (score, float(t), float(tpr), float(tnr))
+    return best[1], best[0], best[2], best[3]

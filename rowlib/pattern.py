@@ -57,17 +57,14 @@ def template_offsets(row_spacing_m: float, *, fine_step_m=0.01, fine_range_m=0.2
     (42, -0.2, 0.225)
     """
     half = row_spacing_m / 2
-    fine_range_m = min(fine_range_m, half)
-    n_fine = int(round(fine_range_m / fine_step_m))
+    n_fine = int(np.floor(min(fine_range_m, half) / fine_step_m + 1e-9))
     fine = np.arange(-n_fine, n_fine + 1) * fine_step_m
     coarse = np.arange(fine[-1] + coarse_step_m, half + 1e-9, coarse_step_m)
-    if coarse.size == 0 or not math.isclose(coarse[-1], half, abs_tol=1e-9):
-        if half - fine[-1] > 1e-9:
-            coarse = np.append(coarse, half)
+    if half - (coarse[-1] if coarse.size else fine[-1]) > 1e-9:
+        coarse = np.append(coarse, half)  # the grid always reaches +s/2
+    offsets = np.concatenate([-coarse[::-1], fine, coarse])
     # -s/2 and +s/2 are the same pattern: keep +s/2 only
-    neg = -coarse[::-1]
-    neg = neg[neg > -half + 1e-9]
-    return np.concatenate([neg, fine, coarse])
+    return offsets[offsets > -half + 1e-9]
 
 
 class PatternMatcher:

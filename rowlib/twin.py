@@ -90,10 +90,14 @@ class _Sprite:
         self.aspect = rgba.shape[1] / rgba.shape[0]
 
     def level_for(self, height_px: float) -> np.ndarray:
-        for img in self.levels:
-            if img.shape[0] < 2 * height_px:
-                return img
-        return self.levels[-1]
+        """The pyramid level nearest to ``height_px`` (scale factor within 0.71-1.41).
+
+        Warping by a factor near 1 keeps thin leaves: a bilinear warp that
+        halves a sprite would drop them, and the plants' pixel cover would
+        then depend on the image resolution.
+        """
+        ratios = [abs(math.log(img.shape[0] / height_px)) for img in self.levels]
+        return self.levels[int(np.argmin(ratios))]
 
 
 @lru_cache(maxsize=8)
@@ -280,10 +284,14 @@ class FieldTwin:
         """Target tint (a*, b*) a user would pick on this field (section 2.1).
 
         The mean (a*, b*) over the crop pixels of one calibration frame (offset
-        0, an index no data set uses), as if the user had drawn the region of
-        interest around the crop.
+        0, an index no data set uses, no shade or flare), as if the user had
+        drawn the region of interest around sunlit crop.
         """
-        frame = self.render(0.0, index=_CALIBRATION_INDEX)
+        # in full light, as a user would pick a sunlit patch of crop
+        lit = FieldTwin(self.camera, self.crop, weed_cover=self.weed_cover, missing=self.missing,
+                        double=self.double, vp_noise_deg=self.vp_noise_deg, shading=False,
+                        distorted=self.distorted, seed=self.seed, plants_dir=self.plants_dir)
+        frame = lit.render(0.0, index=_CALIBRATION_INDEX)
         return target_tint(frame.rgb, roi=frame.mask_crop)
 
     def dataset(self, offsets_m, per_offset: int = 50):

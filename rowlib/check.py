@@ -1,0 +1,237 @@
+"""The reproduction check: our tables against the paper's, cell by cell, and its claims.
+
+``python -m rowlib.check`` (``make check``) runs a reduced version of the
+accuracy and confidence experiments (fewer frames per displacement, 2 cm
+steps), compares every cell of Tables 1-8 with the transcribed values of
+``data/paper/tables.csv`` and evaluates the paper's qualitative claims on our
+own numbers. It writes ``results/check/report.csv`` with the columns
+``table, crop, algorithm, variant, condition, metric, paper, reproduced,
+tolerance, ok`` (claims are rows with ``table = "claim"``), and exits non-zero
+when a claim fails or when fewer than 80 % of the non-suspect cells of
+Tables 1-3 and 5-7 are within tolerance.
+
+Tolerances: precision within max(8 mm, 35 % of the paper's value), r^2 within
+0.03, confidence within 0.12. Cells the transcription marks ``suspect``
+(copy errors of the paper) are reported but not counted.
+
+The claims, each a named row of the report (computed on the reproduction only):
+
+- ``pattern_all_best_precision``: Pattern/All Lines has the best precision in
+  every column of Tables 1-4.
+- ``precision_worsens_with_disturbance``: for the Hist and Pattern variants,
+  precision at the highest weed (missing) level is worse than at the lowest.
+- ``distortion_correction_improves_histograms``: for Hists and Hist, the
+  "No Dist." precision is better than "With Dist." on average over the
+  columns of Tables 1-4.
+- ``single_beats_multiple_bands``: Hist is more precise than Hists, variant by
+  variant, on average over the columns of Tables 1-4.
+
+Every claim holds on the paper's own numbers (a test checks it).
+- ``pattern20_within_8mm_up_to_40pct_weeds``: Pattern/20 Lines is within 8 mm
+  of All Lines for 5-40 % weeds.
+- ``confidence_falls_with_disturbance``: every variant's confidence at the
+  highest weed (missing) level is lower than at the lowest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from .crop import Crop
+from .experiments import SERIES, Sweep, offsets_for, run_sweeps
+from .metrics import summarize
+from .paper import load_paper_tables
+from .results import RESULTS_DIR, save_table
+
+__all__ = ["TABLE_SPECS", "paper_sweeps", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
+           "check_report", "main", "PASS_FRACTION"]
+
+#: Table number -> (crop, series, metrics), as in the paper.
+TABLE_SPECS = {
+    1: ("maize", "weed", ("precision_mm", "r2")),
+    2: ("maize", "missing", ("precision_mm", "r2")),
+    3: ("soybean", "weed", ("precision_mm", "r2")),
+    4: ("soybean", "missing", ("precision_mm", "r2")),
+    5: ("maize", "weed", ("confidence",)),
+    6: ("maize", "missing", ("confidence",)),
+    7: ("soybean", "weed", ("confidence",)),
+    8: ("soybean", "missing", ("confidence",)),
+}
+#: Tables whose non-suspect cells make the pass count.
+COUNTED_TABLES = (1, 2, 3, 5, 6, 7)
+PASS_FRACTION = 0.80
+ROW_ORDER = [("Hists", "With Dist."), ("Hists", "No Dist."), ("Hist", "With Dist."), ("Hist", "No Dist."),
+             ("Pattern", "All Lines"), ("Pattern", "20 Lines"), ("Pattern", "10 Lines")]
+
+
+def tolerance(metric: str, paper_value: float) -> float:
+    """Allowed difference for one cell."""
+    if metric == "precision_mm":
+        return max(8.0, 0.35 * paper_value)
+    if metric == "r2":
+        return 0.03
+    if metric == "confidence":
+        return 0.12
+    raise ValueError(f"no tolerance for metric {metric!r}")
+
+
+def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, crops=("maize", "soybean")):
+    """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set)."""
+    conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
+    return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed)
+            for crop in crops for cond in conditions]
+
+
+def summarize_tables(rows: pd.DataFrame) -> pd.DataFrame:
+    """Summary of the rows of :func:`paper_sweeps`, with missing_5 as the weed_20 set."""
+    summary = summarize(rows.drop(columns="options"))
+    # the missing-plant series starts from the 20 %-weed data set (paper section 2.4)
+    base = summary.xs("weed_20", level="condition", drop_level=False).rename(index={"weed_20": "missing_5"})
+    return pd.concat([summary, base]).sort_index()
+
+
+def reproduce_summary(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, executor=None,
+                      workers=None, progress=True, crops=("maize", "soybean")) -> pd.DataFrame:
+    """Run the sweeps of Tables 1-8 and summarise them (index crop, condition, algorithm, variant)."""
+    rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, crops=crops),
+                      executor=executor, workers=workers, progress=progress)
+    return summarize_tables(rows)
+
+
+def paper_layout(summary: pd.DataFrame, table: int) -> pd.DataFrame:
+    """One of our tables in the paper's layout: rows (algorithm, variant), columns (condition, metric)."""
+    crop, series, metrics = TABLE_SPECS[table]
+    conds = SERIES[series]
+    cols = pd.MultiIndex.from_product([conds, list(metrics)], names=["condition", "metric"])
+    out = pd.DataFrame(index=pd.MultiIndex.from_tuples(ROW_ORDER, names=["algorithm", "variant"]), columns=cols,
+                       dtype=float)
+    for alg, var in ROW_ORDER:
+        for cond in conds:
+            for m in metrics:
+                key = (crop, cond, alg, var)
+                out.loc[(alg, var), (cond, m)] = summary.loc[key, m] if key in summary.index else np.nan
+    return out
+
+
+def compare_with_paper(summary: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Cell-by-cell comparison of Tables 1-8 (paper value, ours, tolerance, ok, suspect)."""
+    paper = load_paper_tables() if paper is None else paper
+    rows = []
+    for table, (crop, series, metrics) in TABLE_SPECS.items():
+        cells = paper[(paper["table"] == table) & paper["metric"].isin(metrics)]
+        for cell in cells.itertuples(index=False):
+            key = (crop, cell.condition, cell.algorithm, cell.variant)
+            ours = float(summary.loc[key, cell.metric]) if key in summary.index else np.nan
+            tol = tolerance(cell.metric, cell.value)
+            rows.append(dict(table=str(table), crop=crop, algorithm=cell.algorithm, variant=cell.variant,
+                             condition=cell.condition, metric=cell.metric, paper=cell.value, reproduced=ours,
+                             tolerance=tol, ok=bool(np.isfinite(ours) and abs(ours - cell.value) <= tol),
+                             suspect=bool(cell.suspect), reason=cell.reason))
+    return pd.DataFrame(rows)
+
+
+def _claim(name, ok, detail):
+    return dict(table="claim", crop="", algorithm=name, variant="", condition="", metric="", paper=np.nan,
+                reproduced=np.nan, tolerance=np.nan, ok=bool(ok), suspect=False, reason=detail)
+
+
+def evaluate_claims(summary: pd.DataFrame) -> pd.DataFrame:
+    """The paper's qualitative claims, evaluated on our numbers (see the module docstring)."""
+    prec = summary["precision_mm"]
+    conf = summary["confidence"]
+    columns = [(TABLE_SPECS[t][0], c) for t in (1, 2, 3, 4) for c in SERIES[TABLE_SPECS[t][1]]]
+    rows = []
+
+    fails = [f"{crop}/{cond}" for crop, cond in columns
+             if prec[(crop, cond, "Pattern", "All Lines")] > min(prec[(crop, cond, a, v)] for a, v in ROW_ORDER)]
+    rows.append(_claim("pattern_all_best_precision", not fails, "fails in " + ", ".join(fails) if fails else "every column"))
+
+    def trend(series_values, name, kinds):
+        fails = []
+        for crop in ("maize", "soybean"):
+            for series in ("weed", "missing"):
+                lo, hi = SERIES[series][0], SERIES[series][-1]
+                for alg, var in ROW_ORDER:
+                    if alg not in kinds:
+                        continue
+                    if not series_values[(crop, hi, alg, var)] > series_values[(crop, lo, alg, var)]:
+                        fails.append(f"{crop}/{series}/{alg} {var}")
+        return _claim(name, not fails, "fails for " + ", ".join(fails) if fails else "holds for all")
+
+    rows.append(trend(prec, "precision_worsens_with_disturbance", ("Hist", "Pattern")))
+
+    # On average over the columns of Tables 1-4: the paper's own tables have a
+    # tie (soybean 20 % weeds, Hist 17 = 17 mm) and an exception (soybean 5 %
+    # weeds, Hists No Dist. 15 < Hist 16 mm), so "in every column" would fail
+    # on the paper itself.
+    def mean_prec(alg, var):
+        return float(np.mean([prec[(crop, cond, alg, var)] for crop, cond in columns]))
+
+    fails = [f"{alg}: {mean_prec(alg, 'No Dist.'):.1f} mm corrected vs {mean_prec(alg, 'With Dist.'):.1f} mm"
+             for alg in ("Hists", "Hist") if not mean_prec(alg, "No Dist.") < mean_prec(alg, "With Dist.")]
+    rows.append(_claim("distortion_correction_improves_histograms", not fails,
+                       "fails for " + "; ".join(fails) if fails else "holds for both"))
+
+    fails = [f"{var}: Hist {mean_prec('Hist', var):.1f} mm vs Hists {mean_prec('Hists', var):.1f} mm"
+             for var in ("With Dist.", "No Dist.") if not mean_prec("Hist", var) < mean_prec("Hists", var)]
+    rows.append(_claim("single_beats_multiple_bands", not fails, "fails for " + "; ".join(fails) if fails else "holds for both"))
+
+    fails = [f"{crop}/{cond}: {prec[(crop, cond, 'Pattern', '20 Lines')] - prec[(crop, cond, 'Pattern', 'All Lines')]:.1f} mm"
+             for crop in ("maize", "soybean") for cond in ("weed_5", "weed_20", "weed_40")
+             if prec[(crop, cond, "Pattern", "20 Lines")] - prec[(crop, cond, "Pattern", "All Lines")] > 8.0]
+    rows.append(_claim("pattern20_within_8mm_up_to_40pct_weeds", not fails,
+                       "fails in " + ", ".join(fails) if fails else "holds"))
+
+    # confidence falls: a higher value at the high level is a failure, so compare -confidence
+    rows.append(trend(-conf, "confidence_falls_with_disturbance", ("Hists", "Hist", "Pattern")))
+    return pd.DataFrame(rows)
+
+
+def check_report(summary: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
+    """The report rows (cells then claims) and the verdict."""
+    cells = compare_with_paper(summary)
+    claims = evaluate_claims(summary)
+    counted = cells[cells["table"].astype(int).isin(COUNTED_TABLES) & ~cells["suspect"]]
+    fraction = float(counted["ok"].mean()) if len(counted) else 0.0
+    per_table = counted.groupby("table")["ok"].mean().to_dict()
+    verdict = dict(fraction_within_tolerance=fraction, per_table=per_table, claims_failed=int((~claims["ok"]).sum()),
+                   passed=bool(fraction >= PASS_FRACTION and claims["ok"].all()))
+    report = pd.concat([cells, claims], ignore_index=True)
+    return report, verdict
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rowlib.check", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (paper: 50)")
+    parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (paper: 0.01)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--out", default=str(RESULTS_DIR / "check"), help="folder of report.csv")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
+                                workers=args.workers, progress=sys.stderr.isatty())
+    report, verdict = check_report(summary)
+    save_table(report, "report", folder=args.out, index=False)
+    save_table(summary, "summary", folder=args.out)
+    counted = report[(report["table"] != "claim")]
+    print(f"reproduction check: {len(counted)} cells, per-offset {args.per_offset}, step {args.step_m} m, "
+          f"{time.perf_counter() - t0:.0f} s")
+    for table, frac in sorted(verdict["per_table"].items(), key=lambda kv: int(kv[0])):
+        print(f"  Table {table}: {frac:.0%} of the non-suspect cells within tolerance")
+    print(f"  Tables 1-3, 5-7: {verdict['fraction_within_tolerance']:.0%} within tolerance "
+          f"(need {PASS_FRACTION:.0%})")
+    for claim in report[report["table"] == "claim"].itertuples():
+        print(f"  claim {claim.algorithm}: {'holds' if claim.ok else 'FAILS'} ({claim.reason})")
+    print(f"report: {args.out}/report.csv")
+    print("PASS" if verdict["passed"] else "FAIL")
+    return 0 if verdict["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,392 @@
+"""The real-time path: the same measurements as :class:`~rowlib.guidance.Guidance`, faster (section 3.4).
+
+:class:`FastGuidance` gives, frame by frame, *exactly* the offsets and
+confidences of :class:`~rowlib.guidance.Guidance` (the straightforward
+implementation, which stays the reference: ``FastGuidance.reference``), and
+moves every piece of work that does not change between frames to construction:
+
+Segmentation by a lookup table over every RGB colour
+    :func:`segmentation_lut` evaluates :func:`~rowlib.segmentation.segment_lab`
+    itself on all 2**24 colours of the 8-bit RGB cube, once per (target tint,
+    radii), and stores the answer as a 16 MB bool table. A pixel's mask bit is
+    then one table look-up, and it is the reference's bit by construction:
+    ``segment_lab`` is a per-pixel function (OpenCV's float RGB->Lab gives the
+    same value for a colour wherever it sits in the image; the tests check
+    this on twin frames and random images). Per frame each pixel's three bytes
+    are read as one little-endian 32-bit word ``r | g << 8 | b << 16 | x << 24``
+    (straight from the frame where the 4-byte reads stay inside it, otherwise
+    from an RGBA copy made by OpenCV), and its low 24 bits index the table.
+
+Pattern method (section 2.3.4): only what the analysed lines need
+    With ``lines`` set, :meth:`PatternMatcher.analysed` looks, for each
+    analysed row ``v``, at the mask rows ``v - p .. v + p`` (``p = median // 2 +
+    dilate // 2``, replicated at the image border). Only those rows are
+    segmented, as one stack of windows. The median of a 0/1 window is 1
+    exactly when at least half of it (``(k*k + 1) // 2`` of ``k*k``) is 1, so
+    the k x k median is a window sum (from one integral image of the stack)
+    and a threshold; the horizontal border that ``medianBlur`` replicates is
+    replicated in the stack's pixel codes before the look-up. The dilation is
+    the OR of the median rows it reads and a horizontal dilation. Windows meet
+    in the stack, but the sums that reach the analysed row never cross a seam
+    (the reference's per-strip border handling does not reach them either),
+    so the analysed rows are bit for bit the reference's. The analysed rows
+    are then packed into 64-bit words and scored against the templates, packed
+    once at construction, with XOR and ``numpy.bitwise_count``; the offset and
+    confidence come from the reference matcher's own scoring.
+
+Histogram methods (sections 2.3.1, 2.3.2): the reference's calls
+    The undistortion (nearest-neighbour remap of the mask) followed by the
+    bilinear bird's-eye warp cannot be merged into one remap that gives the
+    same bits: a bilinear sample of a nearest-neighbour remap is not a remap.
+    So for these methods only the segmentation is replaced by the table; the
+    mask then goes to the reference algorithm object (whose undistortion maps
+    and homography are already computed once, at construction).
+
+When ``target_ab`` is None the tint changes per frame and no table can be
+precomputed: segmentation and filters are then the reference's calls (slow,
+but the same results); only the pattern method's scoring stays bit-packed.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from ._validate import check_rgb
+from .camera import Camera
+from .crop import Crop
+from .guidance import Guidance
+from .measurement import NO_PATTERN, Measurement
+from .segmentation import DEFAULT_RADIUS_AB, segment_lab
+
+__all__ = ["FastGuidance", "segmentation_lut", "segment_lut", "LUT_SIZE"]
+
+#: Entries of the segmentation table: every 8-bit RGB colour.
+LUT_SIZE = 1 << 24
+_CODE_BITS = np.uint32(LUT_SIZE - 1)
+#: A pixel's bytes read as one little-endian word: r | g << 8 | b << 16 | (next byte) << 24.
+_WORD = np.dtype("<u4")
+
+
+def _lut_key(target_ab, radius_ab):
+    try:
+        a0, b0 = (float(v) for v in target_ab)
+    except (TypeError, ValueError):
+        raise ValueError(f"target_ab must be a pair (a, b), got target_ab={target_ab!r}") from None
+    try:
+        ra, rb = (float(v) for v in radius_ab)
+    except (TypeError, ValueError):
+        raise ValueError(f"radius_ab must be a pair (ra, rb), got radius_ab={radius_ab!r}") from None
+    return a0, b0, ra, rb
+
+
+def segmentation_lut(target_ab, radius_ab=DEFAULT_RADIUS_AB) -> np.ndarray:
+    """The Lab-ellipse mask of every 8-bit RGB colour, by :func:`segment_lab` itself.
+
+    Parameters
+    ----------
+    target_ab : (float, float)
+        Target tint (a*, b*), CIE units.
+    radius_ab : (float, float)
+        Ellipse radii (ra, rb), CIE units.
+
+    Returns
+    -------
+    lut : (2**24,) bool ndarray, read-only
+        ``lut[r | g << 8 | b << 16]`` is ``segment_lab`` of the colour (r, g, b).
+        Tables are cached per (tint, radii) in this process (up to 4, 16 MB each).
+
+    Notes
+    -----
+    Built in 256 calls of ``segment_lab`` on 256 x 256 images (one per blue
+    level), about 0.2-0.5 s on a laptop-class core.
+
+    Examples
+    --------
+    >>> lut = segmentation_lut((-50.0, 45.0), (15.0, 40.0))
+    >>> bool(lut[40 | 160 << 8 | 40 << 16]), bool(lut[0])
+    (True, False)
+    """
+    return _cached_lut(*_lut_key(target_ab, radius_ab))
+
+
+@lru_cache(maxsize=4)
+def _cached_lut(a0, b0, ra, rb):
+    # validates the parameters with segment_lab's own messages
+    segment_lab(np.zeros((1, 1, 3), np.uint8), target_ab=(a0, b0), radius_ab=(ra, rb))
+    level = np.arange(256, dtype=np.uint8)
+    img = np.empty((256, 256, 3), np.uint8)
+    img[..., 0] = level[None, :]   # r: the low byte of the code
+    img[..., 1] = level[:, None]   # g: the middle byte
+    lut = np.empty(LUT_SIZE, bool)
+    for b in range(256):
+        img[..., 2] = b
+        lut[b << 16:(b + 1) << 16] = segment_lab(img, target_ab=(a0, b0), radius_ab=(ra, rb)).ravel()
+    lut.setflags(write=False)
+    return lut
+
+
+def segment_lut(rgb, lut) -> np.ndarray:
+    """Plant mask of an RGB image through a table of :func:`segmentation_lut`.
+
+    Equal to ``segment_lab(rgb, target_ab=..., radius_ab=...)`` for the table's
+    tint and radii.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+    lut : (2**24,) bool ndarray
+
+    Returns
+    -------
+    mask : (H, W) bool ndarray
+
+    Examples
+    --------
+    >>> lut = segmentation_lut((-50.0, 45.0), (15.0, 40.0))
+    >>> img = np.zeros((1, 2, 3), np.uint8); img[0, 0] = (40, 160, 40)
+    >>> segment_lut(img, lut)
+    array([[ True, False]])
+    """
+    check_rgb(rgb)
+    lut = np.asarray(lut)
+    if lut.shape != (LUT_SIZE,) or lut.dtype != np.bool_:
+        raise ValueError(f"lut must be a ({LUT_SIZE},) bool array, got {lut.dtype} {lut.shape}")
+    words = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2RGBA).view(_WORD)[..., 0]
+    return np.take(lut, words & _CODE_BITS)
+
+
+class FastGuidance:
+    """:class:`~rowlib.guidance.Guidance` with precomputed state: same measurements, less time.
+
+    Parameters
+    ----------
+    camera : Camera
+    crop : Crop
+    method : {"pattern", "single", "multiband"}
+    lines : int or None
+        Analysed image rows of the pattern method (None = all rows).
+    undistort : bool
+        Histogram methods only, as in :class:`~rowlib.guidance.Guidance`.
+    target_ab : (float, float), optional
+        Target tint (a*, b*), CIE units. Needed for the segmentation table;
+        when omitted the reference's per-frame tint and segmentation are used.
+    radius_ab : (float, float)
+        Ellipse radii, CIE units.
+    **options
+        Passed to the algorithm, as in :class:`~rowlib.guidance.Guidance`.
+
+    Attributes
+    ----------
+    reference : Guidance
+        The straightforward implementation with the same parameters; the
+        fast path gives exactly its measurements.
+    lut : (2**24,) bool ndarray or None
+        The segmentation table (None without ``target_ab``).
+
+    Notes
+    -----
+    The per-frame buffers are allocated once, in the object: use one object
+    per thread. Building one costs the reference's construction plus the table
+    (shared between objects with the same tint and radii).
+
+    Examples
+    --------
+    >>> fg = FastGuidance(Camera.paper(), Crop.maize(), target_ab=(-40.0, 40.0))
+    >>> fg.measure(np.zeros((240, 320, 3), np.uint8))   # no plant: no pattern
+    Measurement(offset_m=0.0, confidence=0.0)
+    """
+
+    def __init__(self, camera: Camera, crop: Crop, *, method: str = "pattern", lines=20,
+                 undistort: bool = False, target_ab=None, radius_ab=DEFAULT_RADIUS_AB, **options):
+        self.reference = Guidance(camera, crop, method=method, lines=lines, undistort=undistort,
+                                  target_ab=target_ab, radius_ab=radius_ab, **options)
+        self.camera, self.crop, self.method = camera, crop, method
+        self.target_ab, self.radius_ab = target_ab, radius_ab
+        self.lut = None if target_ab is None else segmentation_lut(target_ab, radius_ab)
+        h, w = camera.size
+        self._rgba = np.empty((h, w, 4), np.uint8)
+        self._words = self._rgba.view(_WORD)[..., 0]           # (H, W): r | g<<8 | b<<16 | a<<24
+        if method == "pattern":
+            self._setup_pattern()
+
+    # ------------------------------------------------------------------ set-up
+    def _setup_pattern(self):
+        pm = self.reference.algorithm
+        h, w = self.camera.size
+        filtered = pm.median > 0 or pm.dilate > 1
+        self._filter_full = pm.lines is None and filtered    # whole mask: the reference's filter calls
+        # Each analysed row v needs mask rows v - p .. v + p (replicated at the border).
+        p = (pm.median // 2 + pm.dilate // 2) if filtered else 0
+        dk = pm.dilate if pm.dilate > 1 else 1
+        self._p, self._dk = p, dk
+        self._med_lo = p - dk // 2                           # strip rows whose median the dilation reads
+        self._med_hi = p + dk - 1 - dk // 2
+        self._majority = (pm.median * pm.median + 1) // 2   # 0/1 median: at least half the window is 1
+        self._hkernel = np.ones((1, dk), np.uint8) if dk > 1 else None
+        rows = np.asarray(pm.rows, np.intp)
+        n_rows, n_win = rows.size, 2 * p + 1
+        self._window_rows = np.clip(rows[:, None] + np.arange(-p, p + 1)[None, :], 0, h - 1)
+        step = int(rows[1] - rows[0]) if n_rows > 1 else 1
+        uniform = (rows[0] - p >= 0 and rows[-1] + p <= h - 1 and step >= 1
+                   and np.array_equal(rows, rows[0] + step * np.arange(n_rows)))
+        # Read straight from the frame when the windows are evenly spaced and end
+        # before the last image row: then each pixel's 4-byte read stays inside the frame.
+        self._rgb_view = None
+        if not self._filter_full and uniform and rows[-1] + p <= h - 2:
+            self._rgb_view = ((n_rows, n_win, w), (rows[0] - p) * w * 3, (step * w * 3, w * 3, 3))
+        if self._filter_full:
+            self._windows = None
+        elif uniform:
+            # the windows are a strided view of the frame's words: no gather per frame
+            rs, cs = self._words.strides
+            self._windows = np.lib.stride_tricks.as_strided(
+                self._words[rows[0] - p:], shape=(n_rows, n_win, w), strides=(step * rs, rs, cs),
+                writeable=False)
+            self._sel = None
+        else:
+            self._windows = None
+            self._sel = np.empty((n_rows, n_win, w), _WORD)
+        # the median's horizontal border (replicated) is padded into the codes, so that the
+        # table gives the padded mask directly
+        k = pm.median // 2
+        self._k = k
+        self._codes_pad = np.empty((n_rows, n_win, w + 2 * k), np.intp)   # intp: np.take needs no cast
+        self._codes = self._codes_pad[:, :, k:k + w]
+        self._seg = np.empty(self._codes_pad.shape, np.bool_)
+        # templates packed into 64-bit words once; padding bits are 0 in both operands
+        n_off = pm.offsets_m.size
+        n_bits = n_rows * w
+        n_words = -(-n_bits // 64)
+        packed = np.zeros((n_off, n_words * 8), np.uint8)
+        packed[:, :-(-n_bits // 8)] = np.packbits(pm.templates.reshape(n_off, -1), axis=1)
+        self._templates64 = packed.view(np.uint64)
+        self._n_bits, self._n_bytes = n_bits, -(-n_bits // 8)
+        self._mask_bytes = np.zeros(n_words * 8, np.uint8)
+        self._mask64 = self._mask_bytes.view(np.uint64)
+        self._xor = np.empty_like(self._templates64)
+        self._count = np.empty(self._templates64.shape, np.uint8)
+
+    # ------------------------------------------------------------------ per frame
+    def segment(self, rgb) -> np.ndarray:
+        """The plant mask of one frame, equal to ``reference.segment(rgb)``."""
+        self._check(rgb)
+        if self.lut is None:
+            return self.reference.segment(rgb)
+        return np.take(self.lut, self._load(rgb) & _CODE_BITS)
+
+    def analysed(self, rgb) -> np.ndarray:
+        """The analysed rows of the pattern method, equal to ``reference.algorithm.analysed(mask)``.
+
+        Returns
+        -------
+        rows : (n_rows, W) bool ndarray
+        """
+        if self.method != "pattern":
+            raise ValueError(f"analysed() is for the pattern method, got method={self.method!r}")
+        self._check(rgb)
+        if self.lut is None:    # per-frame tint: raises ValueError on a frame without vegetation
+            return self.reference.algorithm.analysed(self.reference.segment(rgb))
+        return self._analysed_fast(rgb)
+
+    def measure(self, rgb) -> Measurement:
+        """Offset and confidence of one ``(H, W, 3)`` uint8 RGB frame, equal to ``reference.measure(rgb)``."""
+        self._check(rgb)
+        if self.method != "pattern":
+            if self.lut is None:
+                return self.reference.measure(rgb)
+            return self.reference.algorithm.measure(self.segment(rgb))
+        try:
+            rows = self.analysed(rgb)
+        except ValueError:      # per-frame tint only: no vegetation to take it from
+            if self.lut is not None:
+                raise
+            return NO_PATTERN
+        return self._score(rows)
+
+    def scores(self, rgb) -> np.ndarray:
+        """XNOR scores of every template (pattern method), equal to the reference's.
+
+        Returns
+        -------
+        scores : (n_offsets,) int64 ndarray
+        """
+        self._pack(self.analysed(rgb))
+        return self._scores_packed()
+
+    # ------------------------------------------------------------------ internals
+    def _check(self, rgb):
+        check_rgb(rgb)
+        if rgb.shape[:2] != self.camera.size:
+            raise ValueError(f"rgb must have the camera's size {self.camera.size}, got shape {rgb.shape}")
+
+    def _load(self, rgb):
+        """Widen the frame to RGBA words in the preallocated buffer."""
+        cv2.cvtColor(rgb if rgb.flags.c_contiguous else np.ascontiguousarray(rgb),
+                     cv2.COLOR_RGB2RGBA, dst=self._rgba)
+        return self._words
+
+    def _analysed_fast(self, rgb):
+        if self._filter_full:
+            mask = np.take(self.lut, self._load(rgb) & _CODE_BITS)
+            return self.reference.algorithm.analysed(mask)
+        if self._rgb_view is not None and rgb.flags.c_contiguous:
+            shape, offset, strides = self._rgb_view
+            src = np.ndarray(shape, _WORD, buffer=rgb, offset=offset, strides=strides)
+        elif self._windows is not None:
+            self._load(rgb)
+            src = self._windows
+        else:
+            src = np.take(self._load(rgb), self._window_rows, axis=0, out=self._sel)
+        np.bitwise_and(src, _CODE_BITS, out=self._codes)
+        k, pad = self._k, self._codes_pad
+        if k:
+            pad[:, :, :k] = pad[:, :, k:k + 1]
+            pad[:, :, -k:] = pad[:, :, -k - 1:-k]
+        seg = np.take(self.lut, pad, out=self._seg, mode="clip")  # codes < 2**24: clip never acts
+        if self._p == 0:
+            return seg[:, 0]
+        return self._filter_windows(seg.view(np.uint8))
+
+    def _filter_windows(self, st):
+        """Median then dilation of each window's centre row, as the reference's per-strip calls.
+
+        ``st`` is (n_rows, 2p + 1, W + 2k) uint8 0/1, the windows with ``k = median // 2``
+        replicated columns each side; returns (n_rows, W) bool.
+        """
+        n_rows, n_win, wp = st.shape
+        lo, hi, k = self._med_lo, self._med_hi, self._k
+        if self.reference.algorithm.median:
+            # k x k window sums from the integral image of the stacked windows; the rows
+            # lo..hi reach neither a neighbouring window nor the stack's border
+            ii = cv2.integral(st.reshape(n_rows * n_win, wp))            # (N + 1, wp + 1) int32
+            below = ii[1:].reshape(n_rows, n_win, wp + 1)[:, lo + k:hi + k + 1]
+            above = ii[:-1].reshape(n_rows, n_win, wp + 1)[:, lo - k:hi - k + 1]
+            cols = below - above                                          # vertical window sums
+            sums = cols[..., 2 * k + 1:] - cols[..., :-2 * k - 1]         # (n_rows, hi - lo + 1, W)
+            thresh = self._majority
+        else:
+            sums, thresh = st[:, lo:hi + 1], 1
+        # vertical part of the dilation: OR of the rows, i.e. max before the threshold
+        top = sums.max(axis=1) if hi > lo else sums[:, 0]
+        on = (top >= thresh).view(np.uint8)
+        if self._hkernel is not None:
+            on = cv2.dilate(on, self._hkernel, borderType=cv2.BORDER_REPLICATE)
+        return on.view(np.bool_)
+
+    def _pack(self, rows):
+        self._mask_bytes[:self._n_bytes] = np.packbits(rows.reshape(-1))
+
+    def _scores_packed(self):
+        np.bitwise_xor(self._templates64, self._mask64, out=self._xor)
+        np.bitwise_count(self._xor, out=self._count)
+        return self._n_bits - self._count.sum(axis=1, dtype=np.int64)
+
+    def _score(self, rows) -> Measurement:
+        self._pack(rows)
+        n_on = int(np.bitwise_count(self._mask64).sum())
+        if n_on == 0 or n_on == self._n_bits:
+            return NO_PATTERN
+        return self.reference.algorithm._from_scores(self._scores_packed())

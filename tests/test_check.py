@@ -1,0 +1,87 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from rowlib.check import (COUNTED_TABLES, ROW_ORDER, TABLE_SPECS, check_report, compare_with_paper, evaluate_claims,
+                          paper_layout, tolerance)
+from rowlib.experiments import SERIES
+from rowlib.paper import load_paper_tables
+
+
+def paper_as_summary(scale_precision=1.0, shift_r2=0.0, shift_conf=0.0):
+    """A summary whose values are the paper's (so the check must pass on it)."""
+    paper = load_paper_tables()
+    rows = {}
+    for table, (crop, series, metrics) in TABLE_SPECS.items():
+        if table in (4, 8):  # the paper's copy errors: use the tables they should repeat
+            continue
+        cells = paper[paper["table"] == table]
+        for c in cells.itertuples():
+            key = (crop, c.condition, c.algorithm, c.variant)
+            v = c.value * scale_precision if c.metric == "precision_mm" else c.value
+            v = v + shift_r2 if c.metric == "r2" else v
+            v = v + shift_conf if c.metric == "confidence" else v
+            rows.setdefault(key, {})[c.metric] = v
+    # soybean missing series: reuse the soybean weed values shifted (not compared: suspect or counted elsewhere)
+    for alg, var in ROW_ORDER:
+        for cond_w, cond_m in zip(SERIES["weed"][1:], SERIES["missing"]):
+            rows[("soybean", cond_m, alg, var)] = dict(rows[("soybean", cond_w, alg, var)])
+    index = pd.MultiIndex.from_tuples(rows, names=["crop", "condition", "algorithm", "variant"])
+    return pd.DataFrame(list(rows.values()), index=index)
+
+
+def test_tolerances():
+    assert tolerance("precision_mm", 10.0) == 8.0
+    assert tolerance("precision_mm", 100.0) == pytest.approx(35.0)
+    assert tolerance("r2", 0.9) == 0.03
+    assert tolerance("confidence", 0.5) == 0.12
+    with pytest.raises(ValueError, match="metric"):
+        tolerance("time_ms", 1.0)
+
+
+def test_the_paper_itself_passes_the_cell_check():
+    report, verdict = check_report(paper_as_summary())
+    cells = report[report["table"] != "claim"]
+    counted = cells[cells["table"].astype(int).isin(COUNTED_TABLES) & ~cells["suspect"]]
+    assert counted["ok"].all()
+    assert verdict["fraction_within_tolerance"] == 1.0
+
+
+def test_values_off_by_more_than_the_tolerance_fail():
+    _, verdict = check_report(paper_as_summary(shift_r2=-0.05, shift_conf=0.2, scale_precision=2.0))
+    assert verdict["fraction_within_tolerance"] < 0.2
+    assert not verdict["passed"]
+
+
+def test_suspect_cells_are_reported_but_not_counted():
+    report = compare_with_paper(paper_as_summary())
+    t8 = report[report["table"] == "8"]
+    assert len(t8) == 21 and t8["suspect"].all()
+
+
+def test_claims_on_the_papers_own_numbers():
+    claims = evaluate_claims(paper_as_summary())
+    # the claims are the paper's: its own tables must satisfy every one
+    assert len(claims) == 6 and claims["ok"].all(), claims[["algorithm", "reason"]]
+
+
+def test_a_broken_claim_is_caught():
+    summary = paper_as_summary()
+    key = ("maize", "weed_5", "Hist", "No Dist.")
+    summary.loc[key, "precision_mm"] = 500.0  # correction now makes Hist worse on average
+    claims = evaluate_claims(summary).set_index("algorithm")
+    assert not claims.loc["distortion_correction_improves_histograms", "ok"]
+    assert "Hist:" in claims.loc["distortion_correction_improves_histograms", "reason"]
+    # claims that do not involve that cell are unaffected
+    for name in ("pattern_all_best_precision", "pattern20_within_8mm_up_to_40pct_weeds",
+                 "confidence_falls_with_disturbance"):
+        assert claims.loc[name, "ok"]
+
+
+def test_paper_layout_puts_cells_in_place():
+    summary = paper_as_summary()
+    t1 = paper_layout(summary, 1)
+    assert t1.shape == (7, 8)
+    assert t1.loc[("Pattern", "All Lines"), ("weed_5", "precision_mm")] == 18.0
+    assert list(t1.index) == ROW_ORDER
+    assert np.isfinite(t1.values).all()

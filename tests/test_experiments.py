@@ -1,0 +1,196 @@
+import dataclasses
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import rowlib.experiments as ex
+from rowlib import Camera, Crop
+from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
+from rowlib.multiband import MultiBandHistogram
+from rowlib.pattern import PatternMatcher
+from rowlib.single_histogram import SingleHistogram
+
+COLUMNS = ["crop", "condition", "offset_m", "algorithm", "variant", "options", "index", "estimate_m", "confidence"]
+TINY_VARIANTS = (Variant("Pattern", "20 Lines"), Variant("Hist", "No Dist."))
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return Sweep("soybean", "weed_5", offsets_m=(-0.05, 0.05), per_offset=2, variants=TINY_VARIANTS)
+
+
+@pytest.fixture(scope="module")
+def tiny_rows(tiny):
+    return run_sweeps([tiny], workers=1, cache_dir=None, progress=False)
+
+
+@pytest.fixture(scope="module")
+def small_cam():
+    return Camera.paper().resized((24, 32))  # cheap templates for the all-lines variant
+
+
+# ---------------------------------------------------------------- offsets and sweeps
+def test_offsets_for_maize():
+    o = offsets_for(Crop.maize())
+    assert len(o) == 45 and o[0] == -0.22 and o[-1] == 0.22 and 0.0 in o
+    assert o == tuple(round(k * 0.01, 6) for k in range(-22, 23))
+
+
+def test_offsets_for_soybean():
+    o = offsets_for(Crop.soybean())  # 30 % of 0.45 m = 0.135 m: whole centimetres up to 0.13
+    assert len(o) == 27 and o[0] == -0.13 and o[-1] == 0.13
+
+
+def test_conditions_follow_the_paper():
+    assert CONDITIONS["missing_5"] == CONDITIONS["weed_20"]
+    assert [CONDITIONS[f"weed_{w}"].weed_cover for w in (5, 20, 40, 60)] == [0.05, 0.2, 0.4, 0.6]
+    assert [CONDITIONS[f"missing_{m}"].missing for m in (5, 40, 60)] == [0.05, 0.4, 0.6]
+
+
+def test_sweep_stores_offsets_as_a_tuple_of_floats():
+    sweep = Sweep("maize", "weed_5", offsets_m=np.array([0, 1]))
+    assert sweep.offsets_m == (0.0, 1.0) and all(type(o) is float for o in sweep.offsets_m)
+    assert sweep.tasks() == [(sweep, 0.0), (sweep, 1.0)]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(condition="weed_99"), "condition"),
+    (dict(crop="wheat"), "crop"),
+    (dict(per_offset=1), "per_offset"), (dict(per_offset=2.0), "per_offset"), (dict(per_offset=True), "per_offset"),
+    (dict(offsets_m=()), "offsets_m"),
+])
+def test_sweep_validation(kwargs, match):
+    args = dict(crop="maize", condition="weed_5", offsets_m=(0.0,), per_offset=2) | kwargs
+    with pytest.raises(ValueError, match=match):
+        Sweep(**args)
+
+
+def test_variant_options_are_sorted_and_labelled():
+    v = Variant("Pattern", "20 Lines").with_options(median=0, dilate=5)
+    assert v.options == (("dilate", 5), ("median", 0))
+    assert v.options_label == "dilate=5,median=0"
+    assert Variant("Hist", "No Dist.").options_label == ""
+
+
+# ---------------------------------------------------------------- make_algorithm
+@pytest.mark.parametrize("variant, cls, attr, value", [
+    (Variant("Hists", "With Dist."), MultiBandHistogram, "undistort", False),
+    (Variant("Hists", "No Dist."), MultiBandHistogram, "undistort", True),
+    (Variant("Hist", "With Dist."), SingleHistogram, "undistort", False),
+    (Variant("Hist", "No Dist."), SingleHistogram, "undistort", True),
+    (Variant("Pattern", "All Lines"), PatternMatcher, "lines", None),
+    (Variant("Pattern", "20 Lines"), PatternMatcher, "lines", 20),
+    (Variant("Pattern", "10 Lines"), PatternMatcher, "lines", 10),
+])
+def test_make_algorithm_builds_each_table_row(small_cam, variant, cls, attr, value):
+    algo = make_algorithm(variant, small_cam, Crop.soybean())
+    assert type(algo) is cls and getattr(algo, attr) == value
+
+
+def test_variants_are_the_seven_table_rows_in_the_papers_order():
+    assert [(v.algorithm, v.variant) for v in VARIANTS] == [
+        ("Hists", "With Dist."), ("Hists", "No Dist."), ("Hist", "With Dist."), ("Hist", "No Dist."),
+        ("Pattern", "All Lines"), ("Pattern", "20 Lines"), ("Pattern", "10 Lines")]
+
+
+def test_make_algorithm_passes_options(small_cam):
+    algo = make_algorithm(Variant("Pattern", "10 Lines").with_options(median=0), Camera.paper(), Crop.soybean())
+    assert algo.median == 0 and algo.dilate == 3
+    algo = make_algorithm(Variant("Hists", "No Dist.").with_options(bands=4), small_cam, Crop.soybean())
+    assert algo.bands == 4
+
+
+def test_make_algorithm_scales_the_template_plants(small_cam):
+    soy = Crop.soybean()
+    v = Variant("Pattern", "All Lines").with_options(plant_height_factor=0.5, plant_width_factor=1.2)
+    algo = make_algorithm(v, small_cam, soy)
+    assert algo.plant_height_m == pytest.approx(0.5 * soy.plant_height_m, abs=1e-12)
+    assert algo.plant_width_m == pytest.approx(1.2 * soy.plant_width_m, abs=1e-12)
+
+
+@pytest.mark.parametrize("variant, match", [
+    (Variant("Hist", "Some Dist."), "histogram variant"),
+    (Variant("Pattern", "5 Lines"), "pattern variant"),
+    (Variant("Hough", "All Lines"), "algorithm"),
+])
+def test_make_algorithm_rejects_unknown_rows(small_cam, variant, match):
+    with pytest.raises(ValueError, match=match):
+        make_algorithm(variant, small_cam, Crop.soybean())
+
+
+# ---------------------------------------------------------------- run_sweeps
+def test_run_sweeps_gives_one_row_per_frame_and_variant(tiny, tiny_rows):
+    assert list(tiny_rows.columns) == COLUMNS
+    assert len(tiny_rows) == 2 * 2 * 2  # offsets x per_offset x variants
+    assert tiny_rows.groupby(["offset_m", "algorithm", "variant"]).size().tolist() == [2] * 4
+    assert set(tiny_rows["offset_m"]) == {-0.05, 0.05} and set(tiny_rows["index"]) == {0, 1}
+    assert (tiny_rows["crop"] == "soybean").all() and (tiny_rows["condition"] == "weed_5").all()
+
+
+def test_run_sweeps_measures_the_twin(tiny_rows):
+    pattern = tiny_rows[tiny_rows["algorithm"] == "Pattern"]
+    np.testing.assert_allclose(pattern["estimate_m"], pattern["offset_m"], atol=0.03)
+
+
+def test_run_sweeps_of_nothing_is_an_empty_frame():
+    assert list(run_sweeps([], workers=1, cache_dir=None, progress=False).columns) == COLUMNS
+
+
+def test_run_sweeps_does_not_depend_on_scheduling(tiny, tiny_rows):
+    # two worker processes, tasks finishing in any order (spawned: see the fork test below)
+    with ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        parallel = run_sweeps([tiny], executor=pool, cache_dir=None, progress=False)
+    pd.testing.assert_frame_equal(parallel, tiny_rows)
+
+
+def test_default_worker_pool_survives_opencv_in_the_parent():
+    script = textwrap.dedent("""
+        import cv2, numpy as np
+        cv2.setNumThreads(4)
+        cv2.warpPerspective(np.zeros((240, 320), np.uint8), np.eye(3), (320, 240))
+        from rowlib.experiments import Sweep, Variant, run_sweeps
+        sweep = Sweep("soybean", "weed_5", offsets_m=(-0.05, 0.05), per_offset=2,
+                      variants=(Variant("Hist", "No Dist."),))
+        print(len(run_sweeps([sweep], workers=2, cache_dir=None, progress=False)))
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=15)  # about 3 s when it works
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # the script and its hung workers
+        proc.communicate()
+        pytest.fail("run_sweeps(workers=2) hung after OpenCV was used in the parent process")
+    assert proc.returncode == 0, err
+    assert out.strip() == "4"
+
+
+def test_cache_is_read_on_a_second_run(tiny, tiny_rows, tmp_path, monkeypatch):
+    first = run_sweeps([tiny], workers=1, cache_dir=tmp_path, progress=False)
+    assert sorted(p.name for p in tmp_path.glob("*.csv")) == sorted(f"{tiny.key(o)}.csv" for o in tiny.offsets_m)
+    pd.testing.assert_frame_equal(first, tiny_rows, check_exact=False, rtol=1e-8, atol=0)  # written at 9 digits
+
+    def no_rendering(*args, **kwargs):
+        raise AssertionError("a cached task was recomputed")
+
+    monkeypatch.setattr(ex, "run_task", no_rendering)
+    second = run_sweeps([tiny], workers=1, cache_dir=tmp_path, progress=False)
+    pd.testing.assert_frame_equal(second, first)
+
+
+def test_cache_key_follows_the_task(tiny):
+    key = tiny.key(0.05)
+    assert key == tiny.key(0.05) and key != tiny.key(-0.05)
+    assert dataclasses.replace(tiny, seed=1).key(0.05) != key
+    assert dataclasses.replace(tiny, per_offset=3).key(0.05) != key
+    assert dataclasses.replace(tiny, variants=TINY_VARIANTS[:1]).key(0.05) != key
+    # the other displacements of the sweep are not part of a task
+    assert dataclasses.replace(tiny, offsets_m=(0.05, 0.1)).key(0.05) == key

@@ -1,0 +1,107 @@
+import numpy as np
+import pytest
+
+from rowlib import Camera, Crop, FieldTwin, segment_lab
+from rowlib.guidance import METHODS, Guidance
+from rowlib.measurement import NO_PATTERN, Measurement
+from rowlib.multiband import MultiBandHistogram
+from rowlib.pattern import PatternMatcher
+from rowlib.single_histogram import SingleHistogram
+
+
+@pytest.fixture(scope="module")
+def twin(cam, soy):
+    return FieldTwin(cam, soy, weed_cover=0.05, seed=2)
+
+
+@pytest.fixture(scope="module")
+def tint(twin):
+    return twin.crop_tint()
+
+
+@pytest.fixture(scope="module")
+def frames(twin):
+    return {off: twin.render(off, index=0) for off in (-0.1, 0.1)}
+
+
+def test_method_names():
+    assert METHODS == ("pattern", "single", "multiband")
+
+
+@pytest.mark.parametrize("method, cls", [("pattern", PatternMatcher), ("single", SingleHistogram),
+                                         ("multiband", MultiBandHistogram)])
+def test_each_method_builds_its_algorithm(cam, soy, method, cls):
+    assert type(Guidance(cam, soy, method=method).algorithm) is cls
+
+
+def test_pattern_defaults_to_20_lines_and_passes_options(cam, soy):
+    assert Guidance(cam, soy).algorithm.lines == 20
+    g = Guidance(cam, soy, lines=10, median=0, dilate=5)
+    assert (g.algorithm.lines, g.algorithm.median, g.algorithm.dilate) == (10, 0, 5)
+
+
+def test_histogram_methods_take_undistort_and_options(cam, soy):
+    g = Guidance(cam, soy, method="multiband", undistort=True, bands=5)
+    assert g.algorithm.undistort and g.algorithm.bands == 5
+    assert Guidance(cam, soy, method="single", undistort=True).algorithm.undistort
+
+
+def test_unknown_method_raises_value_error(cam, soy):
+    with pytest.raises(ValueError, match="method"):
+        Guidance(cam, soy, method="hough")
+
+
+def test_undistort_with_the_pattern_method_raises_value_error(cam, soy):
+    with pytest.raises(ValueError, match="undistort"):
+        Guidance(cam, soy, method="pattern", undistort=True)
+
+
+@pytest.mark.parametrize("radius_ab", [(0.0, 40.0), (14.0,)])
+def test_bad_segmentation_parameters_raise_at_construction(cam, soy, radius_ab):
+    with pytest.raises(ValueError, match="radius_ab"):
+        Guidance(cam, soy, radius_ab=radius_ab)
+
+
+def test_target_tint_may_be_an_array(cam, soy, frames, tint):
+    as_tuple = Guidance(cam, soy, target_ab=tint)
+    as_array = Guidance(cam, soy, target_ab=np.array(tint))
+    rgb = frames[0.1].rgb
+    assert as_array.measure(rgb) == as_tuple.measure(rgb)
+
+
+@pytest.mark.parametrize("offset_m", [-0.1, 0.1])
+def test_measure_on_a_twin_frame_is_close_to_the_truth(cam, soy, frames, tint, offset_m):
+    m = Guidance(cam, soy, target_ab=tint).measure(frames[offset_m].rgb)
+    assert isinstance(m, Measurement)
+    assert m.offset_m == pytest.approx(offset_m, abs=0.02)
+    assert 0.2 < m.confidence <= 1.0
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_measure_is_segmentation_then_algorithm(cam, soy, frames, tint, method):
+    g = Guidance(cam, soy, method=method, target_ab=tint, radius_ab=(20.0, 50.0))
+    rgb = frames[-0.1].rgb
+    mask = segment_lab(rgb, target_ab=tint, radius_ab=(20.0, 50.0))
+    np.testing.assert_array_equal(g.segment(rgb), mask)
+    assert g.measure(rgb) == g.algorithm.measure(mask)
+
+
+def test_measure_without_a_target_tint_takes_it_from_the_frame(cam, soy, frames):
+    m = Guidance(cam, soy).measure(frames[0.1].rgb)
+    assert m.offset_m == pytest.approx(0.1, abs=0.02)
+
+
+@pytest.mark.parametrize("target_ab", [None, (-40.0, 40.0)], ids=["tint from frame", "given tint"])
+def test_black_frame_gives_no_pattern(cam, soy, target_ab):
+    assert Guidance(cam, soy, target_ab=target_ab).measure(np.zeros((240, 320, 3), np.uint8)) == NO_PATTERN
+
+
+@pytest.mark.parametrize("shape", [(120, 160, 3), (240, 320), (240, 320, 4)])
+def test_rgb_of_the_wrong_shape_raises_value_error(cam, soy, shape):
+    with pytest.raises(ValueError, match="rgb"):
+        Guidance(cam, soy, target_ab=(-40.0, 40.0)).measure(np.zeros(shape, np.uint8))
+
+
+def test_rgb_must_be_uint8(cam, soy):
+    with pytest.raises(TypeError, match="rgb"):
+        Guidance(cam, soy, target_ab=(-40.0, 40.0)).measure(np.zeros((240, 320, 3), float))

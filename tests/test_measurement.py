@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+
+from rowlib import Camera
+from rowlib.measurement import (
+    NO_PATTERN,
+    Measurement,
+    check_algorithm_mask,
+    circular_mean_phase,
+    fold_histogram,
+    wrap_phase,
+)
+
+
+def test_no_pattern_is_offset_zero_confidence_zero():
+    assert NO_PATTERN == Measurement(0.0, 0.0)
+    assert (NO_PATTERN.offset_m, NO_PATTERN.confidence) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("phase, wrapped", [
+    (0.0, 0.0), (0.25, 0.25), (-0.25, -0.25), (0.5, -0.5), (-0.5, -0.5),
+    (0.75, -0.25), (1.25, 0.25), (-0.75, 0.25), (3.0, 0.0),
+])
+def test_wrap_phase_maps_to_half_open_interval(phase, wrapped):
+    assert float(wrap_phase(phase)) == wrapped
+
+
+def test_wrap_phase_works_elementwise():
+    np.testing.assert_array_equal(wrap_phase([0.5, 0.75, -1.25]), [-0.5, -0.25, -0.25])
+
+
+def test_circular_mean_of_phases_on_one_side():
+    assert circular_mean_phase([0.125, 0.125]) == pytest.approx(0.125, abs=1e-12)
+    assert circular_mean_phase([0.1, 0.2]) == pytest.approx(0.15, abs=1e-12)
+
+
+def test_circular_mean_across_the_wrap_around():
+    # the arithmetic means would be 0.0 and 0.05: on the circle both sit near +-0.5
+    assert circular_mean_phase([0.45, -0.45]) == -0.5
+    assert circular_mean_phase([0.45, -0.35]) == pytest.approx(-0.45, abs=1e-12)
+
+
+def test_fold_histogram_bins_and_phase_of_the_maximum():
+    hist = np.array([0, 0, 3, 0] * 3, float)  # period 4, peak in the column of phase 2/4
+    mean_hist, phase = fold_histogram(hist, 4.0, 0.0)
+    np.testing.assert_array_equal(mean_hist, [0.0, 0.0, 3.0, 0.0])
+    assert phase == pytest.approx(-0.375, abs=1e-12)  # bin 2 of 4, centre 2.5 / 4, wrapped
+
+
+def test_fold_histogram_phase_is_relative_to_the_reference_column():
+    hist = np.array([0, 0, 3, 0] * 3, float)
+    mean_hist, phase = fold_histogram(hist, 4.0, 1.0)  # column 2 is one column right of the reference
+    np.testing.assert_array_equal(mean_hist, [0.0, 3.0, 0.0, 0.0])
+    assert phase == pytest.approx(1.5 / 4, abs=1e-12)
+
+
+def test_fold_histogram_bins_hold_the_mean_of_their_columns():
+    hist = np.array([0, 0, 3, 0, 0, 0, 1, 0, 0, 0, 2, 0], float)
+    mean_hist, _ = fold_histogram(hist, 4.0, 0.0)
+    assert mean_hist[2] == 2.0
+
+
+def test_fold_histogram_weights_leave_columns_out():
+    hist = np.array([0, 0, 3, 0, 0, 0, 1, 0, 0, 0, 2, 0], float)
+    weights = np.ones(12)
+    weights[6] = 0.0
+    mean_hist, _ = fold_histogram(hist, 4.0, 0.0, weights=weights)
+    assert mean_hist[2] == 2.5
+
+
+def test_fold_histogram_bins_without_columns_are_nan():
+    mean_hist, phase = fold_histogram([0.0, 5.0], 4.0, 0.0)
+    assert mean_hist.shape == (4,)
+    np.testing.assert_array_equal(np.isnan(mean_hist), [False, False, True, True])
+    assert phase == pytest.approx(1.5 / 4, abs=1e-12)  # empty bins do not pull the phase
+
+
+def test_fold_histogram_bin_count_is_the_rounded_period():
+    assert fold_histogram(np.zeros(20), 4.4, 0.0)[0].shape == (4,)
+    assert fold_histogram(np.zeros(20), 4.6, 0.0)[0].shape == (5,)
+    assert fold_histogram(np.zeros(20), 1.2, 0.0)[0].shape == (2,)  # at least two bins
+
+
+def test_fold_histogram_with_no_weighted_column_gives_phase_zero():
+    mean_hist, phase = fold_histogram(np.ones(8), 4.0, 0.0, weights=np.zeros(8))
+    assert np.isnan(mean_hist).all() and phase == 0.0
+
+
+@pytest.mark.parametrize("plateau, centre_bin", [((2, 3, 4), 3), ((6, 7, 0), 7)])
+def test_fold_histogram_phase_of_a_flat_maximum_is_its_centre(plateau, centre_bin):
+    hist = np.zeros(24)
+    for b in plateau:
+        hist[b::8] = 1.0
+    _, phase = fold_histogram(hist, 8.0, 0.0)
+    # not the first of the tied bins (2, or 0 when the plateau wraps) but the middle one
+    assert phase == pytest.approx(float(wrap_phase((centre_bin + 0.5) / 8)), abs=1e-12)
+
+
+def test_fold_histogram_of_a_flat_histogram_has_phase_zero():
+    mean_hist, phase = fold_histogram(np.full(12, 2.0), 4.0, 0.0)
+    np.testing.assert_array_equal(mean_hist, [2.0] * 4)
+    assert phase == 0.0
+
+
+def test_check_algorithm_mask_accepts_the_camera_size():
+    cam = Camera.paper()
+    mask = np.zeros(cam.size, bool)
+    assert check_algorithm_mask(mask, cam) is mask
+
+
+@pytest.mark.parametrize("mask", [
+    np.zeros((240, 321), bool), np.zeros((240, 320), np.uint8), np.zeros((240, 320, 1), bool),
+], ids=["shape", "dtype", "ndim"])
+def test_check_algorithm_mask_rejects_bad_masks(mask):
+    with pytest.raises(ValueError, match="mask"):
+        check_algorithm_mask(mask, Camera.paper())

@@ -1,0 +1,230 @@
+import numpy as np
+import pytest
+
+from rowlib import Camera, Crop, FieldTwin
+from rowlib.measurement import NO_PATTERN
+from rowlib.pattern import PatternMatcher, template_offsets
+
+
+@pytest.fixture(scope="module")
+def pm_all(cam, soy):
+    """All image rows, no filtering: the templates are full images."""
+    return PatternMatcher(cam, soy, lines=None)
+
+
+@pytest.fixture(scope="module")
+def pm10(cam, soy):
+    return PatternMatcher(cam, soy, lines=10)
+
+
+@pytest.fixture(scope="module")
+def twin_frames(cam, soy):
+    twin = FieldTwin(cam, soy, weed_cover=0.05, seed=7)
+    return {off: twin.render(off, index=0) for off in (-0.1, 0.0, 0.1)}
+
+
+def index_of(pm, offset_m):
+    (k,) = np.flatnonzero(np.isclose(pm.offsets_m, offset_m, atol=1e-9))
+    return int(k)
+
+
+def vertex(pm, scores, k):
+    """Offset of the vertex of the parabola through scores k-1, k, k+1."""
+    a, b, c = (float(x) for x in scores[k - 1:k + 2])
+    step = pm.offsets_m[k + 1] - pm.offsets_m[k]
+    return pm.offsets_m[k] + 0.5 * (a - c) / (a - 2 * b + c) * step
+
+
+# ---------------------------------------------------------------- template_offsets
+def test_template_offsets_soybean():
+    o = template_offsets(0.45)
+    np.testing.assert_allclose(o, np.r_[np.arange(-20, 21) * 0.01, 0.225], atol=1e-12)
+
+
+def test_template_offsets_maize_fine_inside_coarse_beyond():
+    o = template_offsets(0.75)
+    assert o.size == 54
+    np.testing.assert_allclose(o[np.abs(o) <= 0.2 + 1e-9], np.arange(-20, 21) * 0.01, atol=1e-12)
+    np.testing.assert_allclose(o[o > 0.2], [0.225, 0.25, 0.275, 0.3, 0.325, 0.35, 0.375], atol=1e-12)
+    np.testing.assert_allclose(o[o < -0.2], [-0.35, -0.325, -0.3, -0.275, -0.25, -0.225], atol=1e-12)
+
+
+@pytest.mark.parametrize("s", [0.45, 0.75, 0.46, 0.5, 0.41])
+def test_template_offsets_cover_one_period_in_coarse_steps(s):
+    o = template_offsets(s)
+    assert np.all(np.diff(o) > 0)
+    gaps = np.diff(np.r_[o, o[0] + s])  # including the wrap-around from +s/2 to the first offset
+    assert gaps.max() <= 0.025 + 1e-9
+
+
+@pytest.mark.parametrize("s", [0.45, 0.75, 0.46, 0.41,
+                               0.40, 0.30, 0.39])
+def test_template_offsets_hold_each_pattern_once_within_half_a_period(s):
+    o = template_offsets(s)
+    assert np.all(o > -s / 2 + 1e-9) and np.all(o <= s / 2 + 1e-9)
+    assert o[-1] == pytest.approx(s / 2, abs=1e-12)  # +s/2 is kept, -s/2 (the same pattern) is not
+    assert np.unique(np.round(o % s, 9)).size == o.size
+
+
+# ---------------------------------------------------------------- templates
+@pytest.mark.parametrize("offset_m", [-0.15, -0.05, 0.0, 0.07, 0.18])
+def test_templates_contain_the_projected_sowing_lines(pm_all, cam, soy, offset_m):
+    t = pm_all.templates[index_of(pm_all, offset_m)]
+    s = soy.row_spacing_m
+    h, w = cam.size
+    on_line = midway = 0
+    for y in (0.9, 1.3, 2.0, 3.0):
+        for x in (offset_m - s / 2, offset_m + s / 2, offset_m - 1.5 * s, offset_m + 1.5 * s):
+            u, v = cam.ground_to_image(x, y)  # the captured (distorted) pixel of the line
+            iu, iv = int(round(float(u))), int(round(float(v)))
+            if 0 <= iu < w and 0 <= iv < h:
+                assert t[iv, iu], (x, y)
+                on_line += 1
+        u, v = cam.ground_to_image(offset_m, y)  # half-way between the two central rows
+        iu, iv = int(round(float(u))), int(round(float(v)))
+        if 0 <= iu < w and 0 <= iv < h:
+            assert not t[iv, iu], (offset_m, y)
+            midway += 1
+    assert on_line >= 8 and midway >= 3
+
+
+def test_templates_shrink_from_box_to_ellipse_to_diamond(cam, soy):
+    box, ell, dia = (PatternMatcher(cam, soy, lines=20, profile=p).templates for p in ("box", "ellipse", "diamond"))
+    assert np.all(ell <= box) and np.all(dia <= ell)
+    assert np.count_nonzero(box) > np.count_nonzero(ell) > np.count_nonzero(dia)
+
+
+def test_analysed_rows_are_the_requested_lines(pm10, cam):
+    assert pm10.templates.shape == (pm10.offsets_m.size, 10, cam.width)
+    np.testing.assert_array_equal(pm10.rows, [12, 36, 60, 84, 108, 132, 156, 180, 204, 228])
+    assert (pm10.median, pm10.dilate) == (7, 3)  # the few-lines defaults
+
+
+# ---------------------------------------------------------------- measure
+@pytest.mark.parametrize("offset_m", [-0.12, 0.05])
+def test_measure_on_a_template_finds_its_offset(pm_all, offset_m):
+    k = index_of(pm_all, offset_m)
+    mask = pm_all.templates[k].copy()
+    scores = pm_all.scores(mask)
+    assert int(np.argmax(scores)) == k
+    assert scores[k] == mask.size  # the template agrees with itself everywhere
+    m = pm_all.measure(mask)
+    # the parabola through the unequal neighbours moves the estimate by a few micrometres
+    assert m.offset_m == pytest.approx(vertex(pm_all, scores, k), abs=1e-12)
+    assert m.offset_m == pytest.approx(offset_m, abs=1e-4)
+    lo, hi = float(scores.min()), float(scores.max())
+    assert m.confidence == pytest.approx((hi - lo) / (hi + lo), abs=1e-12)  # Eq. (2)
+    assert 0.0 < m.confidence < 1.0
+
+
+@pytest.mark.parametrize("offset_m", [0.2, 0.225])
+def test_measure_is_not_refined_where_the_steps_change(pm_all, offset_m):
+    # 0.19 | 0.20 | 0.225 and 0.20 | 0.225 | (wrap): no uniform neighbours, no parabola
+    k = index_of(pm_all, offset_m)
+    assert pm_all.measure(pm_all.templates[k].copy()).offset_m == pm_all.offsets_m[k]
+
+
+def test_parabolic_refinement_falls_between_template_steps(pm_all, twin_frames):
+    frame = twin_frames[-0.1]
+    mask = frame.mask_crop | frame.mask_weed
+    scores = pm_all.scores(mask)
+    k = int(np.argmax(scores))
+    m = pm_all.measure(mask)
+    assert m.offset_m == pytest.approx(vertex(pm_all, scores, k), abs=1e-12)
+    assert 0.0 < abs(m.offset_m - pm_all.offsets_m[k]) <= 0.005  # off the grid, within half a step
+
+
+@pytest.mark.parametrize("offset_m", [-0.1, 0.0, 0.1])
+def test_measure_on_twin_frames_is_within_2_cm(pm_all, twin_frames, offset_m):
+    frame = twin_frames[offset_m]
+    m = pm_all.measure(frame.mask_crop | frame.mask_weed)
+    assert m.offset_m == pytest.approx(offset_m, abs=0.02)  # and so of the right sign
+    assert m.confidence > 0.2
+
+
+@pytest.mark.parametrize("fill", [False, True], ids=["empty", "full"])
+@pytest.mark.parametrize("which", ["pm_all", "pm10"])
+def test_empty_and_full_masks_give_no_pattern(request, cam, which, fill):
+    pm = request.getfixturevalue(which)
+    assert pm.measure(np.full(cam.size, fill)) == NO_PATTERN
+
+
+# ---------------------------------------------------------------- bit-packed scores
+def _random_masks(size, seed=0):
+    rng = np.random.default_rng(seed)
+    return [rng.random(size) < p for p in (0.1, 0.5, 0.9)]
+
+
+@pytest.mark.parametrize("lines, median, dilate", [
+    (None, None, None), (None, 5, 3), (20, None, None), (20, 0, 0), (10, None, None), (10, 0, 3), (10, 5, 0),
+])
+def test_packed_scores_equal_reference(cam, soy, pm_all, twin_frames, lines, median, dilate):
+    pm = pm_all if (lines, median, dilate) == (None, None, None) else PatternMatcher(
+        cam, soy, lines=lines, median=median, dilate=dilate)
+    masks = _random_masks(cam.size) + [f.mask_crop | f.mask_weed for f in twin_frames.values()]
+    for mask in masks:
+        np.testing.assert_array_equal(pm.scores(mask), pm.scores_reference(mask))
+
+
+@pytest.mark.parametrize("lines", [None, 5])
+def test_packed_scores_equal_reference_when_pixels_are_not_a_multiple_of_8(soy, lines):
+    small = Camera.paper().resized((37, 45))  # 37 x 45 and 5 x 45 pixels: the last byte is padded
+    pm = PatternMatcher(small, soy, lines=lines)
+    for mask in _random_masks(small.size, seed=1):
+        np.testing.assert_array_equal(pm.scores(mask), pm.scores_reference(mask))
+
+
+def test_median_and_dilate_change_what_is_analysed(cam, soy, pm10):
+    mask = np.zeros(cam.size, bool)
+    mask[60, 100] = True  # one isolated pixel on an analysed row
+    raw = PatternMatcher(cam, soy, lines=10, median=0, dilate=0)
+    assert raw.analysed(mask)[2, 100] and np.count_nonzero(raw.analysed(mask)) == 1
+    assert not pm10.analysed(mask).any()  # the median removes it
+    dil = PatternMatcher(cam, soy, lines=10, median=0, dilate=3)
+    assert np.count_nonzero(dil.analysed(mask)) == 3  # dilated to 3 columns on its row
+
+
+def test_measure_does_not_modify_the_mask(pm10, twin_frames):
+    mask = twin_frames[0.0].mask_crop.copy()
+    before = mask.copy()
+    pm10.measure(mask)
+    np.testing.assert_array_equal(mask, before)
+
+
+# ---------------------------------------------------------------- errors
+@pytest.mark.parametrize("mask", [
+    np.zeros((240, 321), bool), np.zeros((120, 160), bool), np.zeros((240, 320), np.uint8),
+    np.zeros((240, 320), float), np.zeros((240, 320, 3), bool),
+])
+def test_bad_mask_raises_value_error_naming_mask(pm10, mask):
+    with pytest.raises(ValueError, match="mask"):
+        pm10.measure(mask)
+
+
+def test_mask_must_be_an_array(pm10):
+    with pytest.raises(TypeError, match="mask"):
+        pm10.measure(np.zeros((240, 320), bool).tolist())
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(lines=0), "lines"), (dict(lines=241), "lines"), (dict(lines=2.5), "lines"),
+    (dict(lines=True), "lines"), (dict(lines="20"), "lines"),
+    (dict(median=-1), "median"), (dict(median=4), "median"), (dict(median=3.0), "median"),
+    (dict(median=True), "median"),
+    (dict(dilate=-1), "dilate"), (dict(dilate=1.5), "dilate"), (dict(dilate=True), "dilate"),
+    (dict(profile="circle"), "profile"),
+    (dict(plant_height_m=0.0), "plant_height_m"), (dict(plant_height_m=1.1), "plant_height_m"),
+    (dict(plant_height_m=float("nan")), "plant_height_m"),
+    (dict(plant_width_m=0.0), "plant_width_m"), (dict(plant_width_m=0.45), "plant_width_m"),
+    (dict(offsets_m=[0.0, 0.01]), "offsets_m"), (dict(offsets_m=[0.0, np.nan, 0.01]), "offsets_m"),
+])
+def test_bad_parameters_raise_value_error_naming_them(cam, soy, kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        PatternMatcher(cam, soy, **kwargs)
+
+
+def test_camera_and_crop_must_have_their_types(cam, soy):
+    with pytest.raises(TypeError, match="camera"):
+        PatternMatcher("paper", soy)
+    with pytest.raises(TypeError, match="crop"):
+        PatternMatcher(cam, "soybean")

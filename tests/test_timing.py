@@ -1,0 +1,96 @@
+"""rowlib.timing: the helpers and tables work; no timing assertions (times are not tested)."""
+
+import numpy as np
+import pytest
+
+from rowlib import Camera, Crop
+from rowlib.paper import ALGORITHM_ORDER
+from rowlib.timing import (
+    OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, flop_per_frame, machine_description,
+    time_per_frame, timing_table,
+)
+
+
+def test_time_per_frame_calls_warmup_then_every_frame_repeats_times():
+    calls = []
+    t = time_per_frame(calls.append, [1, 2, 3], warmup=2, repeats=2)
+    assert calls == [1, 2] + [1, 2, 3] * 2
+    assert isinstance(t, FrameTiming) and t.n == 6
+    assert t.q05_s <= t.q25_s <= t.median_s <= t.q75_s <= t.q95_s
+
+
+def test_compare_per_frame_alternates_passes():
+    log = []
+    fast = lambda f: log.append(("fast", f))        # noqa: E731
+    ref = lambda f: log.append(("ref", f))          # noqa: E731
+    tf, tr = compare_per_frame(fast, ref, ["a", "b"], warmup=0, repeats=2)
+    assert log == [("fast", "a"), ("fast", "b"), ("ref", "a"), ("ref", "b"),
+                   ("ref", "a"), ("ref", "b"), ("fast", "a"), ("fast", "b")]
+    assert tf.n == tr.n == 4
+
+
+@pytest.mark.parametrize("kwargs, match", [(dict(warmup=-1), "warmup"), (dict(repeats=0), "repeats"),
+                                           (dict(repeats=True), "repeats")])
+def test_timing_rejects_bad_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        time_per_frame(len, ["x"], **kwargs)
+    with pytest.raises(ValueError, match="frames"):
+        time_per_frame(len, [])
+
+
+def test_machine_description_names_cpu_and_cores():
+    info = machine_description()
+    assert info["cpu"] and info["platform"] and info["logical_cores"] >= 1
+    assert {"usable_cores", "load_1min", "opencv_threads", "numpy", "opencv"} <= set(info)
+
+
+def test_variant_table_is_the_papers_order():
+    assert list(VARIANT_GUIDANCE) == ALGORITHM_ORDER
+
+
+def test_flop_counts_follow_the_convention():
+    cam, crop = Camera.paper(), Crop.maize()
+    counts = {v: flop_per_frame(v, cam, crop) for v in VARIANT_GUIDANCE}
+    px = 240 * 320
+    for c in counts.values():
+        assert c["total"] == c["segmentation"] + c["measurement"] > 0
+    # whole-frame methods segment every pixel; the lines variants only the windows (20 x 9 rows, 10 x 9 rows)
+    assert counts[("Hists", "With Dist.")]["segmented_px"] == px
+    assert counts[("Pattern", "20 Lines")]["segmented_px"] == 20 * 9 * 320
+    assert counts[("Pattern", "10 Lines")]["segmented_px"] == 10 * 9 * 320
+    assert counts[("Pattern", "20 Lines")]["segmentation"] == OPS["segment_px"] * 20 * 9 * 320
+    # undistortion adds its per-pixel cost; the XNOR count is 2 per pixel per template
+    for algo in ("Hists", "Hist"):
+        diff = counts[(algo, "No Dist.")]["measurement"] - counts[(algo, "With Dist.")]["measurement"]
+        assert diff == OPS["undistort_px"] * px
+    from rowlib.pattern import template_offsets
+    n_t = template_offsets(crop.row_spacing_m).size
+    assert counts[("Pattern", "All Lines")]["measurement"] == 2 * px * n_t + 2 * n_t + OPS["parabola"]
+    ordered = [counts[("Pattern", v)]["total"] for v in ("All Lines", "20 Lines", "10 Lines")]
+    assert ordered == sorted(ordered, reverse=True)
+
+
+def test_flop_grow_with_the_image():
+    crop = Crop.soybean()
+    small = flop_per_frame(("Pattern", "20 Lines"), Camera.paper(), crop)
+    large = flop_per_frame(("Pattern", "20 Lines"), Camera.paper().resized((480, 640)), crop)
+    assert large["total"] > 1.9 * small["total"]
+    with pytest.raises(ValueError, match="variant"):
+        flop_per_frame(("Pattern", "5 Lines"), Camera.paper(), crop)
+
+
+def test_timing_table_shape_and_exactness():
+    table = timing_table(sizes=[(120, 160)], variants=[("Pattern", "10 Lines"), ("Hist", "No Dist.")],
+                         n_frames=2, warmup=0, repeats=1)
+    assert len(table) == 4
+    assert set(table.implementation) == {"reference", "fast"}
+    assert table.exact.all() and (table["n"] == 2).all()
+    assert set(table["size"]) == {"120x160"}
+    assert np.isfinite(table[["median_ms", "q25_ms", "q75_ms", "flop"]].to_numpy(float)).all()
+
+
+def test_bench_table_columns():
+    table = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0, repeats=1)
+    assert list(table.columns) == ["algorithm", "variant", "fast_us", "fast_q25_us", "fast_q75_us",
+                                   "reference_us", "speedup", "exact", "n"]
+    assert table.exact.all() and table.speedup.iloc[0] > 0
