@@ -24,8 +24,12 @@ Conventions, used everywhere in the package
 
 Modules, by paper section
 -------------------------
-camera (2.2, 2.3.3 geometry), crop (2.4), segmentation (2.1, 1.1),
-sprites and twin (2.4), paper (the published tables, for comparison only).
+camera (2.2, 2.3.3 geometry), crop (2.4), segmentation and explore (2.1, 1.1),
+sprites and twin (2.4), measurement, multiband (2.3.1), single_histogram
+(2.3.2), pattern (2.3.3-2.3.4), guidance (Fig. 8), metrics and experiments
+(2.5, 3.1-3.3), check (Tables 1-8 against the paper), timing and fastpath
+(3.4), selfcal and crbd (real images, beyond the paper), paper (the published
+tables, for comparison only).
 """
 
 from .camera import PAPER_DIST, Camera
@@ -39,6 +43,12 @@ from .segmentation import (
     target_tint,
     threshold_otsu,
 )
+from .guidance import Guidance
+from .measurement import NO_PATTERN, Measurement
+from .multiband import MultiBandHistogram
+from .pattern import PatternMatcher
+from .selfcal import RowFit, fit_rows
+from .single_histogram import SingleHistogram
 from .twin import FieldTwin, TwinImage
 
 __all__ = [
@@ -54,6 +64,14 @@ __all__ = [
     "segment_index",
     "FieldTwin",
     "TwinImage",
+    "Measurement",
+    "NO_PATTERN",
+    "MultiBandHistogram",
+    "SingleHistogram",
+    "PatternMatcher",
+    "Guidance",
+    "fit_rows",
+    "RowFit",
 ]
 
 __version__ = "0.1.0"
