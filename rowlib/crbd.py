@@ -35,10 +35,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,6 +44,7 @@ import cv2
 import numpy as np
 
 from ._validate import check_fraction, check_positive, check_rgb
+from .results import atomic_write
 from .segmentation import excess_green, segment_index
 from .selfcal import RowFit, fit_rows
 
@@ -278,15 +277,7 @@ def write_rows(path, rows_x) -> None:
         raise ValueError("rows_x must be finite everywhere")
     path = Path(path)
     text = "".join("\t".join(f"{x:.6f}" for x in r) + "\t\n" for r in rows_x)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def read_classification(path) -> dict[int, int]:

@@ -27,7 +27,6 @@ count, kept as the reference the fast path is tested against.
 
 from __future__ import annotations
 
-import math
 
 import cv2
 import numpy as np

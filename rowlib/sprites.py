@@ -37,13 +37,13 @@ import csv
 import io
 import math
 import numbers
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from .results import atomic_write
 
 __all__ = [
     "make_maize",
@@ -665,15 +665,7 @@ _GENERATORS = {"maize": make_maize, "soybean": make_soybean, "weeds": make_weed}
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
 def _encode_png(rgba) -> bytes:
