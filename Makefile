@@ -47,6 +47,6 @@ bench: $(STAMP)  ## time the fast path against the reference in one run (CI smok
 check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
 	$(PY) -m rowlib.check
 
-clean:  ## remove caches and executed notebooks (keeps .venv and committed results)
+clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
