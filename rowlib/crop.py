@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from ._validate import check_positive
 
 __all__ = ["Crop"]
@@ -68,6 +70,21 @@ class Crop:
     def soybean(cls) -> "Crop":
         """Soybean as in the paper: 0.45 m rows, 0.04 m in-row, 0.30 m tall."""
         return cls("soybean", 0.45, 0.04, 0.30, SOYBEAN_WIDTH_M)
+
+    def distance_to_rows_m(self, X_m, offset_m=0.0):
+        """Distance across the rows from ground X to the nearest sowing line, metres.
+
+        The sowing lines are at ``X = offset_m + (k + 1/2) * row_spacing_m``
+        (the package's convention: at offset 0 the camera is centred between
+        two rows), so the result is in [0, row_spacing_m / 2].
+
+        Examples
+        --------
+        >>> Crop.maize().distance_to_rows_m([0.375, 0.0, 0.5])
+        array([0.   , 0.375, 0.125])
+        """
+        s = self.row_spacing_m
+        return np.abs(((np.asarray(X_m) - offset_m) / s) % 1.0 - 0.5) * s
 
     @classmethod
     def by_name(cls, name: str) -> "Crop":

@@ -150,7 +150,7 @@ class PatternMatcher:
 
     # ------------------------------------------------------------------ templates
     def _build_templates(self):
-        cam, s = self.camera, self.crop.row_spacing_m
+        cam = self.camera
         h_m, w_m = self.plant_height_m, self.plant_width_m
         uu, vv = np.meshgrid(np.arange(cam.width, dtype=float), self.rows.astype(float))
         rays = cam.pixel_rays(uu, vv, distorted=True)
@@ -164,8 +164,7 @@ class PatternMatcher:
         x_path = x_ground[..., None] * (1.0 - z / cam.height_m)      # (rows, W, n_z)
         out = np.zeros((self.offsets_m.size,) + uu.shape, bool)
         for i, off in enumerate(self.offsets_m):
-            # distance from the nearest sowing line X = off + (k + 1/2) s
-            d = np.abs(((x_path - off) / s) % 1.0 - 0.5) * s
+            d = self.crop.distance_to_rows_m(x_path, off)
             out[i] = down & (d <= half).any(axis=-1)
         return out
 

@@ -243,8 +243,9 @@ class FieldTwin:
 
         # Distance of every canvas pixel's ground point from the nearest sowing
         # line, for the inter-row area (weeds go where the crop is not).
+        # (X relative to the offset rows, with the yaw about the pivot undone)
         row_x = self._ground_X - np.float32(offset_m) - np.float32(tan_yaw) * (self._ground_Y - np.float32(self._pivot_y))
-        dist_row = np.abs((row_x / np.float32(crop.row_spacing_m)) % 1.0 - np.float32(0.5)) * np.float32(crop.row_spacing_m)
+        dist_row = crop.distance_to_rows_m(row_x)
         ground_ok = np.isfinite(self._ground_Y)
         inter_row = ground_ok & (dist_row > crop.plant_width_m / 2)
 
