@@ -12,26 +12,28 @@ Segmentation by a lookup table over every RGB colour
     then one table look-up, and it is the reference's bit by construction:
     ``segment_lab`` is a per-pixel function (OpenCV's float RGB->Lab gives the
     same value for a colour wherever it sits in the image; the tests check
-    this on twin frames and random images). Per frame each pixel's three bytes
-    are read as one little-endian 32-bit word ``r | g << 8 | b << 16 | x << 24``
-    (straight from the frame where the 4-byte reads stay inside it, otherwise
-    from an RGBA copy made by OpenCV), and its low 24 bits index the table.
+    this on twin frames and random images). Per frame OpenCV widens the pixels
+    to RGBA; read as a little-endian 32-bit word a pixel is then
+    ``r | g << 8 | b << 16 | 255 << 24``, which as a *signed* word is its colour
+    code minus 2**24: a negative index that counts back from the end of the
+    table, i.e. the code itself, with no masking pass.
 
 Pattern method (section 2.3.4): only what the analysed lines need
     With ``lines`` set, :meth:`PatternMatcher.analysed` looks, for each
     analysed row ``v``, at the mask rows ``v - p .. v + p`` (``p = median // 2 +
     dilate // 2``, replicated at the image border). Only those rows are
-    segmented, as one stack of windows. The median of a 0/1 window is 1
-    exactly when at least half of it (``(k*k + 1) // 2`` of ``k*k``) is 1, so
-    the k x k median is a window sum (from one integral image of the stack)
-    and a threshold; the horizontal border that ``medianBlur`` replicates is
-    replicated in the stack's pixel codes before the look-up. The dilation is
-    the OR of the median rows it reads and a horizontal dilation. Windows meet
-    in the stack, but the sums that reach the analysed row never cross a seam
-    (the reference's per-strip border handling does not reach them either),
-    so the analysed rows are bit for bit the reference's. The analysed rows
-    are then packed into 64-bit words and scored against the templates, packed
-    once at construction, with XOR and ``numpy.bitwise_count``; the offset and
+    segmented, as one stack of windows (evenly spaced windows are a strided
+    view of the frame, which OpenCV reads directly). The median of a 0/1
+    window is 1 exactly when at least half of it (``(k*k + 1) // 2`` of
+    ``k*k``) is 1, so the k x k median is a window sum and a threshold: the
+    vertical sums by numpy, one running update per row, the horizontal ones by
+    ``cv2.boxFilter`` with the border replicated, as ``medianBlur`` replicates
+    it. The dilation is the OR of the median rows it reads and a horizontal
+    dilation. The sums that reach the analysed row never leave its window (the
+    reference's per-strip border handling does not reach them either), so the
+    analysed rows are bit for bit the reference's. They are then packed into
+    64-bit words and scored against the templates, packed once at
+    construction, with XOR and ``numpy.bitwise_count``; the offset and
     confidence come from the reference matcher's own scoring.
 
 Histogram methods (sections 2.3.1, 2.3.2): the reference's calls
@@ -65,9 +67,9 @@ __all__ = ["FastGuidance", "segmentation_lut", "segment_lut", "LUT_SIZE"]
 
 #: Entries of the segmentation table: every 8-bit RGB colour.
 LUT_SIZE = 1 << 24
-_CODE_BITS = np.uint32(LUT_SIZE - 1)
-#: A pixel's bytes read as one little-endian word: r | g << 8 | b << 16 | (next byte) << 24.
-_WORD = np.dtype("<u4")
+#: An RGBA pixel read as one signed little-endian word: r | g << 8 | b << 16 | 255 << 24,
+#: which is its colour code minus 2**24 (a table index counted from the end).
+_INDEX = np.dtype("<i4")
 
 
 def _lut_key(target_ab, radius_ab):
@@ -154,8 +156,8 @@ def segment_lut(rgb, lut) -> np.ndarray:
     lut = np.asarray(lut)
     if lut.shape != (LUT_SIZE,) or lut.dtype != np.bool_:
         raise ValueError(f"lut must be a ({LUT_SIZE},) bool array, got {lut.dtype} {lut.shape}")
-    words = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2RGBA).view(_WORD)[..., 0]
-    return np.take(lut, words & _CODE_BITS)
+    index = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2RGBA).view(_INDEX)[..., 0]
+    return np.take(lut, index, mode="wrap")   # code - 2**24 -> code
 
 
 class FastGuidance:
@@ -208,7 +210,7 @@ class FastGuidance:
         self.lut = None if target_ab is None else segmentation_lut(target_ab, radius_ab)
         h, w = camera.size
         self._rgba = np.empty((h, w, 4), np.uint8)
-        self._words = self._rgba.view(_WORD)[..., 0]           # (H, W): r | g<<8 | b<<16 | a<<24
+        self._index = self._rgba.view(_INDEX)[..., 0]          # (H, W): colour code - 2**24
         if method == "pattern":
             self._setup_pattern()
 
@@ -222,8 +224,9 @@ class FastGuidance:
         p = (pm.median // 2 + pm.dilate // 2) if filtered else 0
         dk = pm.dilate if pm.dilate > 1 else 1
         self._p, self._dk = p, dk
-        self._med_lo = p - dk // 2                           # strip rows whose median the dilation reads
+        self._med_lo = p - dk // 2                           # window rows whose median the dilation reads
         self._med_hi = p + dk - 1 - dk // 2
+        self._k = pm.median // 2
         self._majority = (pm.median * pm.median + 1) // 2   # 0/1 median: at least half the window is 1
         self._hkernel = np.ones((1, dk), np.uint8) if dk > 1 else None
         rows = np.asarray(pm.rows, np.intp)
@@ -232,30 +235,20 @@ class FastGuidance:
         step = int(rows[1] - rows[0]) if n_rows > 1 else 1
         uniform = (rows[0] - p >= 0 and rows[-1] + p <= h - 1 and step >= 1
                    and np.array_equal(rows, rows[0] + step * np.arange(n_rows)))
-        # Read straight from the frame when the windows are evenly spaced and end
-        # before the last image row: then each pixel's 4-byte read stays inside the frame.
-        self._rgb_view = None
-        if not self._filter_full and uniform and rows[-1] + p <= h - 2:
-            self._rgb_view = ((n_rows, n_win, w), (rows[0] - p) * w * 3, (step * w * 3, w * 3, 3))
-        if self._filter_full:
-            self._windows = None
-        elif uniform:
-            # the windows are a strided view of the frame's words: no gather per frame
-            rs, cs = self._words.strides
-            self._windows = np.lib.stride_tricks.as_strided(
-                self._words[rows[0] - p:], shape=(n_rows, n_win, w), strides=(step * rs, rs, cs),
-                writeable=False)
-            self._sel = None
-        else:
-            self._windows = None
-            self._sel = np.empty((n_rows, n_win, w), _WORD)
-        # the median's horizontal border (replicated) is padded into the codes, so that the
-        # table gives the padded mask directly
-        k = pm.median // 2
-        self._k = k
-        self._codes_pad = np.empty((n_rows, n_win, w + 2 * k), np.intp)   # intp: np.take needs no cast
-        self._codes = self._codes_pad[:, :, k:k + w]
-        self._seg = np.empty(self._codes_pad.shape, np.bool_)
+        # Evenly spaced windows inside the frame are one strided view of it, (n_rows, n_win * W, 3)
+        # pixels, that OpenCV widens to RGBA directly; otherwise the window rows are gathered first.
+        self._rgb_view = ((rows[0] - p) * w * 3, (step * w * 3, 3, 1)) if uniform else None
+        self._gathered = None if uniform else np.empty((n_rows * n_win, w, 3), np.uint8)
+        self._win_rgba = np.empty((n_rows, n_win * w, 4), np.uint8)
+        # alpha is 255, so each pixel read as a little-endian int32 is its colour code minus 2**24:
+        # a negative index that counts from the end of the table, i.e. the code itself
+        self._win_index = self._win_rgba.view(_INDEX)[..., 0]
+        self._seg = np.empty((n_rows, n_win, w), np.bool_)
+        # window sums of a 0/1 k x k median fit in uint8 up to k = 15
+        sum_dtype = np.uint8 if pm.median ** 2 <= 255 else np.uint16
+        n_med = self._med_hi - self._med_lo + 1
+        self._vsum = np.empty((n_rows, n_med, w), sum_dtype)
+        self._hsum = np.empty((n_rows * n_med, w), sum_dtype)
         # templates packed into 64-bit words once; padding bits are 0 in both operands
         n_off = pm.offsets_m.size
         n_bits = n_rows * w
@@ -275,7 +268,7 @@ class FastGuidance:
         self._check(rgb)
         if self.lut is None:
             return self.reference.segment(rgb)
-        return np.take(self.lut, self._load(rgb) & _CODE_BITS)
+        return np.take(self.lut, self._load(rgb), mode="wrap")
 
     def analysed(self, rgb) -> np.ndarray:
         """The analysed rows of the pattern method, equal to ``reference.algorithm.analysed(mask)``.
@@ -298,11 +291,11 @@ class FastGuidance:
             if self.lut is None:
                 return self.reference.measure(rgb)
             return self.reference.algorithm.measure(self.segment(rgb))
+        if self.lut is not None:
+            return self._score(self._analysed_fast(rgb))
         try:
-            rows = self.analysed(rgb)
-        except ValueError:      # per-frame tint only: no vegetation to take it from
-            if self.lut is not None:
-                raise
+            rows = self.reference.algorithm.analysed(self.reference.segment(rgb))
+        except ValueError:      # per-frame tint: no vegetation to take it from
             return NO_PATTERN
         return self._score(rows)
 
@@ -323,29 +316,26 @@ class FastGuidance:
             raise ValueError(f"rgb must have the camera's size {self.camera.size}, got shape {rgb.shape}")
 
     def _load(self, rgb):
-        """Widen the frame to RGBA words in the preallocated buffer."""
+        """Widen the frame to RGBA in the preallocated buffer; return the table indices."""
         cv2.cvtColor(rgb if rgb.flags.c_contiguous else np.ascontiguousarray(rgb),
                      cv2.COLOR_RGB2RGBA, dst=self._rgba)
-        return self._words
+        return self._index
 
     def _analysed_fast(self, rgb):
         if self._filter_full:
-            mask = np.take(self.lut, self._load(rgb) & _CODE_BITS)
+            mask = np.take(self.lut, self._load(rgb), mode="wrap")
             return self.reference.algorithm.analysed(mask)
+        n_rows, n_win, w = self._seg.shape
         if self._rgb_view is not None and rgb.flags.c_contiguous:
-            shape, offset, strides = self._rgb_view
-            src = np.ndarray(shape, _WORD, buffer=rgb, offset=offset, strides=strides)
-        elif self._windows is not None:
-            self._load(rgb)
-            src = self._windows
+            offset, strides = self._rgb_view
+            src = np.ndarray((n_rows, n_win * w, 3), np.uint8, buffer=rgb, offset=offset, strides=strides)
         else:
-            src = np.take(self._load(rgb), self._window_rows, axis=0, out=self._sel)
-        np.bitwise_and(src, _CODE_BITS, out=self._codes)
-        k, pad = self._k, self._codes_pad
-        if k:
-            pad[:, :, :k] = pad[:, :, k:k + 1]
-            pad[:, :, -k:] = pad[:, :, -k - 1:-k]
-        seg = np.take(self.lut, pad, out=self._seg, mode="clip")  # codes < 2**24: clip never acts
+            src = np.take(rgb, self._window_rows.ravel(), axis=0, out=self._gathered
+                          if self._gathered is not None else np.empty((n_rows * n_win, w, 3), np.uint8))
+            src = src.reshape(n_rows, n_win * w, 3)
+        cv2.cvtColor(src, cv2.COLOR_RGB2RGBA, dst=self._win_rgba)
+        # mode="wrap" maps the negative indices (code - 2**24) to the codes
+        seg = np.take(self.lut, self._win_index.reshape(self._seg.shape), out=self._seg, mode="wrap")
         if self._p == 0:
             return seg[:, 0]
         return self._filter_windows(seg.view(np.uint8))
@@ -353,19 +343,20 @@ class FastGuidance:
     def _filter_windows(self, st):
         """Median then dilation of each window's centre row, as the reference's per-strip calls.
 
-        ``st`` is (n_rows, 2p + 1, W + 2k) uint8 0/1, the windows with ``k = median // 2``
-        replicated columns each side; returns (n_rows, W) bool.
+        ``st`` is (n_rows, 2p + 1, W) uint8 0/1, the windows; returns (n_rows, W) bool.
         """
-        n_rows, n_win, wp = st.shape
         lo, hi, k = self._med_lo, self._med_hi, self._k
         if self.reference.algorithm.median:
-            # k x k window sums from the integral image of the stacked windows; the rows
-            # lo..hi reach neither a neighbouring window nor the stack's border
-            ii = cv2.integral(st.reshape(n_rows * n_win, wp))            # (N + 1, wp + 1) int32
-            below = ii[1:].reshape(n_rows, n_win, wp + 1)[:, lo + k:hi + k + 1]
-            above = ii[:-1].reshape(n_rows, n_win, wp + 1)[:, lo - k:hi - k + 1]
-            cols = below - above                                          # vertical window sums
-            sums = cols[..., 2 * k + 1:] - cols[..., :-2 * k - 1]         # (n_rows, hi - lo + 1, W)
+            # k x k window sums of the rows lo..hi, which read only their own window:
+            # vertical sums, one running update per row ...
+            vs = self._vsum
+            np.sum(st[:, lo - k:lo + k + 1], axis=1, dtype=vs.dtype, out=vs[:, 0])
+            for j in range(1, hi - lo + 1):
+                np.add(vs[:, j - 1], st[:, lo + j + k], out=vs[:, j])
+                np.subtract(vs[:, j], st[:, lo + j - k - 1], out=vs[:, j])
+            # ... then horizontal sums, the border replicated as medianBlur replicates it
+            sums = cv2.boxFilter(vs.reshape(self._hsum.shape), -1, (2 * k + 1, 1), dst=self._hsum,
+                                 normalize=False, borderType=cv2.BORDER_REPLICATE).reshape(vs.shape)
             thresh = self._majority
         else:
             sums, thresh = st[:, lo:hi + 1], 1
@@ -385,8 +376,8 @@ class FastGuidance:
         return self._n_bits - self._count.sum(axis=1, dtype=np.int64)
 
     def _score(self, rows) -> Measurement:
-        self._pack(rows)
-        n_on = int(np.bitwise_count(self._mask64).sum())
+        n_on = np.count_nonzero(rows)
         if n_on == 0 or n_on == self._n_bits:
             return NO_PATTERN
+        self._pack(rows)
         return self.reference.algorithm._from_scores(self._scores_packed())

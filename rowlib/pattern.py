@@ -144,6 +144,7 @@ class PatternMatcher:
         steps = np.diff(self.offsets_m)
         self._uniform = np.zeros(self.offsets_m.size, bool)  # where a parabola is valid
         self._uniform[1:-1] = np.isclose(steps[:-1], steps[1:])
+        self._offsets_list = self.offsets_m.tolist()
         r = self.median // 2 + self.dilate // 2
         self._pad = r
         self._kernel = (np.ones((self.dilate, self.dilate), np.uint8) if self.dilate > 1 else None)
@@ -248,16 +249,17 @@ class PatternMatcher:
         return self._from_scores(self._packed_scores(rows))
 
     def _from_scores(self, scores) -> Measurement:
-        scores = np.asarray(scores, dtype=float)
+        # Python floats from here on: the same IEEE arithmetic as numpy's float64, less overhead
+        scores = np.asarray(scores)
         k = int(np.argmax(scores))
-        offset = float(self.offsets_m[k])
+        hi, lo = float(scores[k]), float(scores.min())
+        offsets = self._offsets_list
+        offset = offsets[k]
         if self._uniform[k]:
             # parabola through the best score and its neighbours (our refinement)
-            a, b, c = scores[k - 1], scores[k], scores[k + 1]
-            den = a - 2 * b + c
+            a, c = float(scores[k - 1]), float(scores[k + 1])
+            den = a - 2 * hi + c
             if den < 0:
-                step = self.offsets_m[k + 1] - self.offsets_m[k]
-                offset += float(0.5 * (a - c) / den * step)
-        hi, lo = scores.max(), scores.min()
-        conf = float((hi - lo) / (hi + lo)) if hi + lo > 0 else 0.0  # Eq. (2)
+                offset += 0.5 * (a - c) / den * (offsets[k + 1] - offsets[k])
+        conf = (hi - lo) / (hi + lo) if hi + lo > 0 else 0.0  # Eq. (2)
         return Measurement(offset, conf)
