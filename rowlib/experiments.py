@@ -40,7 +40,7 @@ from .pattern import PatternMatcher
 from .results import REPO_ROOT, RESULTS_DIR, atomic_write
 from .segmentation import WIDE_RADIUS_AB, segment_lab
 from .single_histogram import SingleHistogram
-from .twin import PLANTS_DIR, FieldTwin
+from .twin import PLANT_MODELS, PLANTS_DIR, FieldTwin
 
 __all__ = [
     "Condition", "CONDITIONS", "SERIES", "Variant", "VARIANTS", "Sweep", "offsets_for",
@@ -106,9 +106,16 @@ VARIANTS = (
 )
 
 
-def make_algorithm(variant: Variant, camera: Camera, crop: Crop):
-    """The algorithm object of a table row (section 2.3)."""
+def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "standing"):
+    """The algorithm object of a table row (section 2.3).
+
+    ``plants`` is the twin's plant model (:data:`~rowlib.twin.PLANT_MODELS`):
+    the pattern templates take the plants as they are drawn, a ground band of
+    the plant width for flat plants, the crop's plant volume for standing ones.
+    """
     opts = dict(variant.options)
+    if plants not in PLANT_MODELS:
+        raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={plants!r}")
     if variant.algorithm in ("Hists", "Hist"):
         if variant.variant not in ("With Dist.", "No Dist."):
             raise ValueError(f"unknown histogram variant {variant.variant!r}")
@@ -120,6 +127,8 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop):
             factor = opts.pop(f"plant_{name}_factor", None)
             if factor is not None:
                 opts[f"plant_{name}_m"] = getattr(crop, f"plant_{name}_m") * float(factor)
+        if plants == "flat":
+            opts["plant_height_m"] = 0.0
         lines = {"All Lines": None, "20 Lines": 20, "10 Lines": 10}.get(variant.variant, "bad")
         if lines == "bad":
             raise ValueError(f"unknown pattern variant {variant.variant!r}")
@@ -146,11 +155,14 @@ class Sweep:
     variants: tuple = VARIANTS
     vp_noise_deg: float = 5.0
     radius_ab: tuple = WIDE_RADIUS_AB
+    plants: str = "flat"
 
     def __post_init__(self):
         if self.condition not in CONDITIONS:
             raise ValueError(f"condition must be one of {sorted(CONDITIONS)}, got {self.condition!r}")
         Crop.by_name(self.crop)
+        if self.plants not in PLANT_MODELS:
+            raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={self.plants!r}")
         if isinstance(self.per_offset, bool) or not isinstance(self.per_offset, int) or self.per_offset < 2:
             raise ValueError(f"per_offset must be an int >= 2 (precision needs a spread), got {self.per_offset!r}")
         object.__setattr__(self, "offsets_m", tuple(float(o) for o in self.offsets_m))
@@ -187,8 +199,8 @@ def _setup(sweep: Sweep):
     crop = Crop.by_name(sweep.crop)
     cond = CONDITIONS[sweep.condition]
     twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,
-                     vp_noise_deg=sweep.vp_noise_deg, seed=sweep.seed)
-    algorithms = [(v, make_algorithm(v, camera, crop)) for v in sweep.variants]
+                     vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed)
+    algorithms = [(v, make_algorithm(v, camera, crop, sweep.plants)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms
 
 

@@ -87,7 +87,10 @@ class PatternMatcher:
         when ``lines`` is set, off otherwise.
     plant_height_m, plant_width_m : float, optional
         Plant volume of the templates, if different from the crop's (to study
-        a wrong guess of the plants).
+        a wrong guess of the plants). ``plant_height_m=0`` is a flat plant
+        layer: the template is the ground band of the plant width around each
+        sowing line (the plants of :class:`~rowlib.twin.FieldTwin` with
+        ``plants="flat"``).
     offsets_m : array_like, optional
         Candidate offsets; by default :func:`template_offsets`.
 
@@ -123,9 +126,9 @@ class PatternMatcher:
         self.lines, self.median, self.dilate = lines, int(median), int(dilate)
         self.plant_height_m = crop.plant_height_m if plant_height_m is None else float(plant_height_m)
         self.plant_width_m = crop.plant_width_m if plant_width_m is None else float(plant_width_m)
-        if not 0 < self.plant_height_m < camera.height_m:
+        if not 0 <= self.plant_height_m < camera.height_m:
             raise ValueError(
-                f"plant_height_m must be in (0, camera height {camera.height_m} m), got {self.plant_height_m!r}"
+                f"plant_height_m must be in [0, camera height {camera.height_m} m), got {self.plant_height_m!r}"
             )
         if not 0 < self.plant_width_m < crop.row_spacing_m:
             raise ValueError(
@@ -158,12 +161,17 @@ class PatternMatcher:
         down = rays[..., 2] < 0
         with np.errstate(divide="ignore", invalid="ignore"):
             x_ground = np.where(down, -cam.height_m * rays[..., 0] / rays[..., 2], np.nan)
+        out = np.zeros((self.offsets_m.size,) + uu.shape, bool)
+        if h_m == 0:
+            # flat plants: the ground band of the plant width around each sowing line
+            for i, off in enumerate(self.offsets_m):
+                out[i] = down & (self.crop.distance_to_rows_m(x_ground, off) <= w_m / 2)
+            return out
         # Sample each ray's path through the plant layer 0 <= Z <= h: X grows
         # linearly from the camera (X = 0 at Z = H) to the ground point.
         z = (np.arange(_N_HEIGHTS) + 0.5) / _N_HEIGHTS * h_m
         half = self._half_width(z, h_m, w_m)
         x_path = x_ground[..., None] * (1.0 - z / cam.height_m)      # (rows, W, n_z)
-        out = np.zeros((self.offsets_m.size,) + uu.shape, bool)
         for i, off in enumerate(self.offsets_m):
             d = self.crop.distance_to_rows_m(x_path, off)
             out[i] = down & (d <= half).any(axis=-1)

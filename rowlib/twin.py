@@ -10,6 +10,20 @@ and light flare, sensor noise and finally the lens distortion. It also returns
 the exact masks of the visible crop and weeds, so that segmentation can be
 scored too.
 
+Plants are flat by default, as in the paper's "two-dimensional dataset": each
+plant image lies on the ground around its sowing point, foreshortened by the
+perspective like the soil. This is a calibration of the twin to the paper, and
+the paper's own numbers call for it: its single-histogram confidences (Eq. (1)
+on the bird's-eye view, Tables 5 and 7) stay close to 1 minus the weed cover at
+every cover, for both crops, which means that in the bird's-eye view the rows
+are full and the inter-rows carry nothing but weeds. A standing plant 0.5 m
+tall seen from 1.1 m smears outwards across most of a 0.75 m inter-row in any
+ground-plane view (its top projects at 1.1 / (1.1 - 0.5) = 1.8 times its
+lateral position), which gives about 0.5 there and turns the paper's claim that
+lens correction helps the histogram methods upside down. ``plants="standing"``
+keeps the physical model (upright billboards along the image of the plant's
+vertical axis) for users who want it.
+
 Geometry follows :mod:`rowlib.camera`: ground X right, Y forward, Z up, origin
 below the camera. For ``offset_m = 0`` the camera is centred between two rows
 (rows at X = +-s/2, +-3s/2, ...); a positive offset moves the rows to the right.
@@ -36,7 +50,10 @@ from .camera import Camera
 from .crop import Crop
 from .segmentation import target_tint
 
-__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "load_sprite_set"]
+__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "load_sprite_set"]
+
+#: How crop plants are laid into the scene (:class:`FieldTwin` ``plants``).
+PLANT_MODELS = ("flat", "standing")
 
 PLANTS_DIR = Path(__file__).resolve().parent.parent / "data" / "plants"
 
@@ -134,6 +151,13 @@ class FieldTwin:
         Add partial shadows and light flare.
     distorted : bool
         Apply the camera's lens distortion as the last step.
+    plants : {"flat", "standing"}
+        How a crop plant's sprite is laid into the scene (see the module
+        docstring). "flat" (default, the paper's two-dimensional twin): on the
+        ground, ``plant_height_m`` long along the row and ``plant_width_m``
+        wide, foreshortened like the soil. "standing": upright,
+        ``plant_height_m`` tall along the image of its vertical axis. Weeds
+        always stand.
     seed : int
         Seed of the whole data set.
     plants_dir : path, optional
@@ -148,7 +172,7 @@ class FieldTwin:
     """
 
     def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
-                 vp_noise_deg=5.0, shading=True, distorted=True, seed=0, plants_dir=None):
+                 vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -164,6 +188,9 @@ class FieldTwin:
         self.vp_noise_deg = vp
         self.shading = bool(shading)
         self.distorted = bool(distorted)
+        if plants not in PLANT_MODELS:
+            raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={plants!r}")
+        self.plants = plants
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative int, got seed={seed!r}")
         self.seed = int(seed)
@@ -176,7 +203,7 @@ class FieldTwin:
     def __repr__(self):
         return (f"FieldTwin({self.crop.name}, weed_cover={self.weed_cover}, missing={self.missing}, "
                 f"double={self.double}, vp_noise_deg={self.vp_noise_deg}, shading={self.shading}, "
-                f"distorted={self.distorted}, seed={self.seed})")
+                f"distorted={self.distorted}, plants={self.plants!r}, seed={self.seed})")
 
     # ------------------------------------------------------------------ geometry set-up
     def _setup_canvas(self):
@@ -291,7 +318,7 @@ class FieldTwin:
         # in full light, as a user would pick a sunlit patch of crop
         lit = FieldTwin(self.camera, self.crop, weed_cover=self.weed_cover, missing=self.missing,
                         double=self.double, vp_noise_deg=self.vp_noise_deg, shading=False,
-                        distorted=self.distorted, seed=self.seed, plants_dir=self.plants_dir)
+                        distorted=self.distorted, plants=self.plants, seed=self.seed, plants_dir=self.plants_dir)
         frame = lit.render(0.0, index=_CALIBRATION_INDEX)
         return target_tint(frame.rgb, roi=frame.mask_crop)
 
@@ -382,13 +409,23 @@ class FieldTwin:
         if n == 0:
             return []
         z0 = np.zeros(n)
-        ub, vb = self._project(xs, ys, z0)
-        ut, vt = self._project(xs, ys, h_m)
-        ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
-        ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
-        # The billboard's up axis is the image of the plant's vertical axis, which
-        # leans outwards away from the image centre (verticals meet at the nadir);
-        # its across axis stays the image of the ground X direction (horizontal).
+        if label == 1 and self.plants == "flat":
+            # The paper's two-dimensional twin: the plant image lies on the ground,
+            # foreshortened by the perspective like the soil, its length h along the
+            # row centred on the sowing point and its width w across.
+            ub, vb = self._project(xs, ys - h_m / 2, z0)
+            ut, vt = self._project(xs, ys + h_m / 2, z0)
+            ul, _ = self._project(xs - w_m / 2, ys, z0)
+            ur, _ = self._project(xs + w_m / 2, ys, z0)
+        else:
+            # A standing plant: the billboard's up axis is the image of the plant's
+            # vertical axis, which leans outwards away from the image centre
+            # (verticals meet at the nadir); its across axis stays the image of the
+            # ground X direction (horizontal).
+            ub, vb = self._project(xs, ys, z0)
+            ut, vt = self._project(xs, ys, h_m)
+            ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
+            ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
         h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
         angle = rng.uniform(-8.0, 8.0, n)
         flip = rng.random(n) < 0.5

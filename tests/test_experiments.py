@@ -65,7 +65,7 @@ def test_sweep_stores_offsets_as_a_tuple_of_floats():
     (dict(condition="weed_99"), "condition"),
     (dict(crop="wheat"), "crop"),
     (dict(per_offset=1), "per_offset"), (dict(per_offset=2.0), "per_offset"), (dict(per_offset=True), "per_offset"),
-    (dict(offsets_m=()), "offsets_m"),
+    (dict(offsets_m=()), "offsets_m"), (dict(plants="lying"), "plants"),
 ])
 def test_sweep_validation(kwargs, match):
     args = dict(crop="maize", condition="weed_5", offsets_m=(0.0,), per_offset=2) | kwargs
@@ -114,6 +114,16 @@ def test_make_algorithm_scales_the_template_plants(small_cam):
     algo = make_algorithm(v, small_cam, soy)
     assert algo.plant_height_m == pytest.approx(0.5 * soy.plant_height_m, abs=1e-12)
     assert algo.plant_width_m == pytest.approx(1.2 * soy.plant_width_m, abs=1e-12)
+
+
+def test_make_algorithm_matches_the_templates_to_the_twins_plants(small_cam):
+    soy = Crop.soybean()
+    v = Variant("Pattern", "20 Lines")
+    assert make_algorithm(v, small_cam, soy, "flat").plant_height_m == 0.0
+    assert make_algorithm(v, small_cam, soy, "standing").plant_height_m == soy.plant_height_m
+    assert make_algorithm(v, small_cam, soy).plant_height_m == soy.plant_height_m
+    with pytest.raises(ValueError, match="plants"):
+        make_algorithm(v, small_cam, soy, "lying")
 
 
 @pytest.mark.parametrize("variant, match", [

@@ -88,6 +88,21 @@ def test_templates_contain_the_projected_sowing_lines(pm_all, cam, soy, offset_m
     assert on_line >= 8 and midway >= 3
 
 
+@pytest.mark.parametrize("offset_m", [-0.1, 0.0, 0.13])
+def test_flat_template_is_the_ground_band_of_the_plant_width(cam, soy, offset_m):
+    pm = PatternMatcher(cam, soy, plant_height_m=0.0)
+    t = pm.templates[index_of(pm, offset_m)]
+    h, w = cam.size
+    uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    X, Y = cam.image_to_ground(uu, vv)          # ground point of every captured pixel
+    d = soy.distance_to_rows_m(X, offset_m)
+    margin = 0.01                                # pixels straddling the band's edge
+    assert t[d < soy.plant_width_m / 2 - margin].all()
+    assert not t[d > soy.plant_width_m / 2 + margin].any()
+    # a standing plant volume reaches further out than its ground band
+    assert PatternMatcher(cam, soy).templates[index_of(pm, offset_m)].sum() > t.sum()
+
+
 def test_templates_shrink_from_box_to_ellipse_to_diamond(cam, soy):
     box, ell, dia = (PatternMatcher(cam, soy, lines=20, profile=p).templates for p in ("box", "ellipse", "diamond"))
     assert np.all(ell <= box) and np.all(dia <= ell)
@@ -213,7 +228,7 @@ def test_mask_must_be_an_array(pm10):
     (dict(median=True), "median"),
     (dict(dilate=-1), "dilate"), (dict(dilate=1.5), "dilate"), (dict(dilate=True), "dilate"),
     (dict(profile="circle"), "profile"),
-    (dict(plant_height_m=0.0), "plant_height_m"), (dict(plant_height_m=1.1), "plant_height_m"),
+    (dict(plant_height_m=-0.1), "plant_height_m"), (dict(plant_height_m=1.1), "plant_height_m"),
     (dict(plant_height_m=float("nan")), "plant_height_m"),
     (dict(plant_width_m=0.0), "plant_width_m"), (dict(plant_width_m=0.45), "plant_width_m"),
     (dict(offsets_m=[0.0, 0.01]), "offsets_m"), (dict(offsets_m=[0.0, np.nan, 0.01]), "offsets_m"),

@@ -115,6 +115,7 @@ def test_dataset_order_and_count(cam):
         (dict(vp_noise_deg=-1.0), "vp_noise_deg"),
         (dict(seed=-1), "seed"),
         (dict(seed=1.5), "seed"),
+        (dict(plants="lying"), "plants"),
     ],
 )
 def test_bad_parameters_are_rejected(cam, kwargs, match):
@@ -137,3 +138,21 @@ def test_bad_types_and_offsets_are_rejected(cam):
 def test_missing_sprite_folder_is_a_clear_error(cam, tmp_path):
     with pytest.raises((FileNotFoundError, ValueError), match="maize"):
         FieldTwin(cam, Crop.maize(), plants_dir=tmp_path)
+
+
+@pytest.mark.parametrize("crop", [Crop.maize(), Crop.soybean()], ids=lambda c: c.name)
+def test_flat_plants_stay_on_their_ground_band_and_standing_ones_reach_into_the_inter_row(cam, crop):
+    """The calibration to the paper's 2-D twin: flat plants keep the inter-row free in a ground view."""
+    h, w = cam.size
+    uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    X, _ = cam.image_to_ground(uu, vv)
+    d = crop.distance_to_rows_m(X)
+    outside = {}
+    for plants in ("flat", "standing"):
+        twin = FieldTwin(cam, crop, weed_cover=0.0, missing=0.0, vp_noise_deg=0.0, shading=False,
+                         plants=plants, seed=4)
+        masks = [twin.render(0.0, index=i).mask_crop for i in range(4)]
+        # crop pixels whose ground point lies beyond 0.7 of the plant width from the sowing line
+        outside[plants] = np.mean([(m & (d > 0.7 * crop.plant_width_m)).sum() / max(m.sum(), 1) for m in masks])
+    assert outside["flat"] < 0.05, outside
+    assert outside["standing"] > 2 * outside["flat"], outside
