@@ -53,13 +53,26 @@ Coarse to fine:
    inside the bands (the AND part of XNOR): the soil outside thin rows
    agrees with every shifted template alike and would only compress Eq. (2)
    towards 0.
+
+Implementation (our own; it leaves the search as described). A compass step
+scores all its moves, and those of all the starts of step 2 at once, in one
+batch: the band edges of every candidate on every line are one matrix product
+of the parameters with a precomputed basis, their look-ups in the
+quarter-pixel prefix sums one ``cv2.remap`` (nearest entry, border
+replicated: rounding and clipping in one pass), the score one product with
+the edge signs. The prefix sums are rounded to multiples of 2**-16, so that
+the sums are exact and a score does not depend on their order. What depends
+only on the frame size and the options (lines, grid, look-up plans) is cached,
+so that a stream of frames builds it once.
 """
 
 from __future__ import annotations
 
+import functools
 import numbers
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ._validate import check_fraction, check_mask, check_positive
@@ -173,66 +186,65 @@ def _line_prefix(mask, lines):
     ``cm[l, b] - cm[l, a]`` plant pixels; and the plant fraction per line.
     Pixel j covers [j - 0.5, j + 0.5): edge coordinate e = x + 0.5.
     """
-    rows = mask[lines].astype(np.float32)
-    cm = np.zeros((len(lines), mask.shape[1] + 1), np.float32)
-    np.cumsum(rows, axis=1, out=cm[:, 1:])
-    return cm, rows.mean(axis=1)
-
-
-def _interp(cm, x):
-    """``cm`` of each line at edge positions x (..., L, ...) linearly interpolated.
-
-    ``x`` has shape (N, L, K) in pixel-centre coordinates; returns (N, L, K).
-    """
-    n_lines, wp1 = cm.shape
-    e = np.minimum(np.maximum(x + 0.5, 0.0), wp1 - 1.0)
-    i0 = np.minimum(e.astype(np.int32), wp1 - 2)
-    frac = e - i0
-    idx = i0 + (np.arange(n_lines, dtype=np.int32) * wp1)[None, :, None]
-    flat = cm.ravel()
-    a = np.take(flat, idx)
-    return a + frac * (np.take(flat, idx + 1) - a)
+    # The integral image of the lines, differenced over lines: the prefix sums
+    # along each line (cv2.integral is several times faster than np.cumsum).
+    s = cv2.integral(mask[lines].view(np.uint8))
+    cm = (s[1:] - s[:-1]).astype(np.float32)
+    return cm, cm[:, -1] / np.float32(mask.shape[1])
 
 
 #: Sub-pixel resolution of the refinement's look-up tables (steps per pixel).
 _SUB = 4
 #: Coarse grid: spacings, vanishing-point x and heights, bottom-line step (px).
 _GRID_SPACING, _GRID_VP_X, _GRID_VP_V, _GRID_STEP_PX = 12, 7, 6, 3.0
+#: cv2.remap takes images and maps of fewer rows and columns than this (SHRT_MAX).
+_REMAP_LIMIT = 32767
+#: Quantum of the refinement's look-up tables (our own): the prefix sums are
+#: rounded to multiples of 2**-16, so that their quarter-pixel interpolation
+#: is exact on 2**-18 and the sums of a few thousand table entries are exact
+#: in float64: a score does not depend on the order of the summation, and two
+#: candidates with the same look-ups tie exactly.
+_TABLE_QUANTUM = 2.0**-16
 
 
 def _upsample_prefix(q, sub=_SUB):
-    """Prefix sums ``q`` (L, W + 1) sampled every 1/sub pixel edge (linear
-    interpolation: exact for the piecewise-constant mask line), flattened,
-    with the row stride."""
+    """Prefix sums ``q`` (L, W + 1), rounded to ``_TABLE_QUANTUM``, sampled
+    every 1/sub pixel edge (linear interpolation: exact for the
+    piecewise-constant mask line); returns the (L, W * sub + 1) float64 table."""
     n_lines, wp1 = q.shape
-    e = np.arange((wp1 - 1) * sub + 1, dtype=np.float32) / sub
-    i0 = np.minimum(e.astype(np.int32), wp1 - 2)
-    f = e - i0
-    up = q[:, i0] + f[None, :] * (q[:, i0 + 1] - q[:, i0])
-    return up.astype(np.float32).ravel(), up.shape[1]
+    q = np.rint(q * (1.0 / _TABLE_QUANTUM)) * _TABLE_QUANTUM
+    left, step = q[:, :-1], q[:, 1:] - q[:, :-1]
+    table = np.empty((n_lines, (wp1 - 1) * sub + 1))
+    # One strided pass per sub-pixel offset (a broadcast over a trailing axis
+    # of length sub is several times slower).
+    table[:, 0:-1:sub] = left
+    for s in range(1, sub):
+        np.add(left, (s / sub) * step, out=table[:, s:-1:sub])
+    table[:, -1] = q[:, -1]
+    return table
 
 
-def _band_counts(cm, centres, half_width):
-    """Plant pixels and band area (inside the image) of bands around ``centres``.
-
-    centres: (N, L, K); half_width: (N, L, 1). Returns (plant (N, L), area (N, L)).
-    """
-    w = cm.shape[1] - 1
-    lo = centres - half_width
-    hi = centres + half_width
-    plant = (_interp(cm, hi) - _interp(cm, lo)).sum(axis=2)
-    area = (np.minimum(np.maximum(hi + 0.5, 0), w) - np.minimum(np.maximum(lo + 0.5, 0), w)).sum(axis=2)
-    return plant, area
-
-
-def _poly_lines(params, t):
-    """c (N, L) and d (N, L) of candidate parameters (N, 7) on lines t (L,).
+def _legendre_basis(t):
+    """Rows of the search parameters in c and d on lines t (L,): (7, L) each.
 
     The search works in Legendre polynomials of t (orthogonal on [-1, 1], so
     that a step in one coefficient hardly moves the best value of another):
     ``c = p0 + p1 t + p2 P2(t) + p6 P3(t)``, ``d = p3 + p4 t + p5 P2(t)``, with
-    ``P2 = (3 t**2 - 1) / 2`` and ``P3 = (5 t**3 - 3 t) / 2``.
+    ``P2 = (3 t**2 - 1) / 2`` and ``P3 = (5 t**3 - 3 t) / 2``; so that
+    ``c = params @ basis_c`` and ``d = params @ basis_d``.
     """
+    t2 = t * t
+    p2 = 1.5 * t2 - 0.5
+    p3 = t * (2.5 * t2 - 1.5)
+    one, zero = np.ones_like(t), np.zeros_like(t)
+    basis_c = np.stack([one, t, p2, zero, zero, zero, p3])
+    basis_d = np.stack([zero, zero, zero, one, t, p2, zero])
+    return basis_c, basis_d
+
+
+def _poly_lines(params, t):
+    """c (N, L) and d (N, L) of candidate parameters (N, 7) on lines t (L,);
+    see :func:`_legendre_basis`."""
     t2 = t * t
     p2 = 1.5 * t2 - 0.5
     p3 = t * (2.5 * t2 - 1.5)
@@ -270,29 +282,68 @@ def _band_offsets(ridx, band_ratios):
     return np.concatenate(offs).astype(np.float32), np.concatenate(signs).astype(np.float32)
 
 
-def _excess_score(table, stride, t, params, offs, signs, sub=_SUB):
-    """Chance-corrected XNOR score of candidates (N, 7), summed over lines.
-
-    Each band edge x (pixel-centre coordinates) is looked up at the nearest
-    1/sub pixel of the upsampled prefix sums ``table`` (edge coordinate
-    x + 0.5), clipped to the image. Invalid geometries (spacing <= 1 px on an
-    analysed line) get -inf.
-    """
-    c, d = _poly_lines(params.astype(np.float32), t)
-    # e = (x + 0.5) * sub, +0.5 so that truncation rounds.
-    e = (c * sub + (0.5 * sub + 0.5))[:, :, None] + (d * sub)[:, :, None] * offs[None, None, :]
-    np.clip(e, 0, stride - 1, out=e)
-    idx = e.astype(np.int32)
-    idx += (np.arange(e.shape[1], dtype=np.int32) * stride)[None, :, None]
-    per_line = np.take(table, idx) @ signs
-    s = 2.0 * per_line.sum(axis=1, dtype=np.float64)
-    s[(d <= 1.0).any(axis=1)] = -np.inf
-    return s
-
-
 # ---------------------------------------------------------------------------
 # Coarse search over vanishing point, spacing and phase
 # ---------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=4)
+def _coarse_plan(w, vb, lines, spacing_px, vp_x_px, vp_v_px, n_phase, n_rows, band_ratio, step_px):
+    """Look-up indices of the coarse grid, which depend only on the image
+    size, the lines and the grid (our own: cached, so that a sequence of
+    frames of one camera builds them once). Arguments are tuples / numbers;
+    returns a dict of read-only arrays (see :func:`_coarse`)."""
+    v = np.asarray(lines, np.float32)
+    spacing_px = np.asarray(spacing_px, float)
+    half = (n_rows // 2 + 1) * spacing_px.max()
+    u = np.arange(w / 2 - half, w / 2 + half + step_px, step_px, dtype=np.float32)  # x on the bottom line
+    xv = np.asarray(vp_x_px, np.float32)[:, None, None]
+    vv = np.asarray(vp_v_px, np.float32)[None, :, None]
+    g = (v[None, None, :] - vv) / (np.float32(vb) - vv)  # (1, Nv, L): scale of line l relative to bottom
+    # Q[vp, u] = sum over lines of the chance-corrected prefix at the x of
+    # bottom-coordinate u on that line, x = xv + (u - xv) g (nearest pixel
+    # edge: edge = x + 0.5, rounded by adding another 0.5 and truncating).
+    a = xv * (1 - g) + np.float32(1.0)  # (Nx, Nv, L)
+    e = a[..., None] + g[..., None] * u  # (Nx, Nv, L, U)
+    np.clip(e, 0, w + 0.5, out=e)
+    idx = e.astype(np.intp)
+    idx += (np.arange(len(lines), dtype=np.intp) * (w + 1))[None, None, :, None]
+    # Layout (L, U, Nvp): the sum over lines adds contiguous rows, and Q
+    # comes out as (U, Nvp), whose rows the second look-up gathers.
+    n_lines = len(lines)
+    line_idx = idx.reshape(-1, n_lines, len(u)).transpose(1, 2, 0).reshape(n_lines, -1)
+
+    # Rows i = -R..R around a centre row placed on the bottom line at
+    # w/2 + phase, phase in [-D/2, D/2).
+    r = n_rows // 2
+    ridx = np.arange(-r, r + 1, dtype=float)
+    phase = (np.arange(n_phase) / n_phase - 0.5)[None, :]  # fraction of spacing
+    d = spacing_px[:, None]
+    centre = w / 2 + phase * d  # (ND, NP)
+    rows = centre[..., None] + ridx * d[..., None]  # (ND, NP, R)
+    hw = band_ratio * d[..., None]
+    lo = np.clip(np.rint((rows - hw - u[0]) / step_px), 0, len(u) - 1).astype(np.intp)
+    hi = np.clip(np.rint((rows + hw - u[0]) / step_px), 0, len(u) - 1).astype(np.intp)
+    # Only the bottom-line positions that some band edge uses.
+    u_lo, u_hi = int(lo.min()), int(hi.max()) + 1
+    line_idx = np.ascontiguousarray(line_idx.reshape(n_lines, len(u), -1)[:, u_lo:u_hi])  # (L, U, Nvp)
+    plan = dict(n_u=u_hi - u_lo)
+    if line_idx.shape[0] * line_idx.shape[1] < _REMAP_LIMIT and w + 1 < _REMAP_LIMIT:
+        # (x, line) of each look-up as a cv2.remap map, one map row per (line,
+        # u): exact integer look-ups, faster than numpy's gather.
+        plan["line_map"] = np.stack([line_idx % (w + 1), line_idx // (w + 1)], axis=-1).astype(np.int16).reshape(
+            -1, line_idx.shape[2], 2)
+    else:
+        plan["line_idx"] = line_idx.reshape(n_lines, -1)
+    plan.update(
+        lo=(lo - u_lo).reshape(-1, len(ridx)).T.copy(),  # (R, ND * NP)
+        hi=(hi - u_lo).reshape(-1, len(ridx)).T.copy(),
+        centre=centre,
+    )
+    for value in plan.values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+    return plan
 
 
 def _coarse(mask, lines, *, spacing_px, vp_x_px, vp_v_px, n_phase, n_rows, band_ratio, step_px, n_keep):
@@ -304,38 +355,25 @@ def _coarse(mask, lines, *, spacing_px, vp_x_px, vp_v_px, n_phase, n_rows, band_
     """
     h, w = mask.shape
     vb = float(h - 1)
+    plan = _coarse_plan(
+        w, vb, tuple(int(x) for x in lines), tuple(spacing_px.tolist()), tuple(vp_x_px.tolist()),
+        tuple(vp_v_px.tolist()), n_phase, n_rows, float(band_ratio), float(step_px),
+    )
     cm, frac = _line_prefix(mask, lines)
     q_line = _excess_prefix(cm, frac)
-    v = np.asarray(lines, np.float32)
-
-    half = (n_rows // 2 + 1) * spacing_px.max()
-    u = np.arange(w / 2 - half, w / 2 + half + step_px, step_px, dtype=np.float32)  # x on the bottom line
-    xv = vp_x_px.astype(np.float32)[:, None, None]
-    vv = vp_v_px.astype(np.float32)[None, :, None]
-    g = (v[None, None, :] - vv) / (np.float32(vb) - vv)  # (1, Nv, L): scale of line l relative to bottom
-    # Q[vp, u] = sum over lines of the chance-corrected prefix at the x of
-    # bottom-coordinate u on that line, x = xv + (u - xv) g (nearest pixel
-    # edge: edge = x + 0.5, rounded by adding another 0.5 and truncating).
     nx, nvv = len(vp_x_px), len(vp_v_px)
-    a = xv * (1 - g) + np.float32(1.0)  # (Nx, Nv, L)
-    e = a[..., None] + g[..., None] * u  # (Nx, Nv, L, U)
-    np.clip(e, 0, w + 0.5, out=e)
-    idx = e.astype(np.int32)
-    idx += (np.arange(len(lines), dtype=np.int32) * (w + 1))[None, None, :, None]
-    q = np.take(q_line.ravel(), idx).sum(axis=2).reshape(nx * nvv, len(u))  # (Nvp, U)
-
-    # Rows i = -R..R around a centre row placed on the bottom line at
-    # w/2 + phase, phase in [-D/2, D/2).
-    r = n_rows // 2
-    ridx = np.arange(-r, r + 1, dtype=float)
-    phase = (np.arange(n_phase) / n_phase - 0.5)[None, :]  # fraction of spacing
-    d = spacing_px[:, None]
-    centre = w / 2 + phase * d  # (ND, NP)
-    rows = centre[..., None] + ridx * d[..., None]  # (ND, NP, R)
-    hw = band_ratio * d[..., None]
-    lo = np.clip(np.rint((rows - hw - u[0]) / step_px), 0, len(u) - 1).astype(np.int32)
-    hi = np.clip(np.rint((rows + hw - u[0]) / step_px), 0, len(u) - 1).astype(np.int32)
-    score = (np.take(q, hi, axis=1) - np.take(q, lo, axis=1)).sum(axis=-1)  # (Nvp, ND, NP)
+    # Q (U, Nvp): the chance-corrected prefix of every line at the x of each
+    # bottom-line position u and vanishing point, summed over the lines.
+    if "line_map" in plan:
+        looked_up = cv2.remap(q_line, plan["line_map"], None, cv2.INTER_NEAREST)
+    else:
+        looked_up = q_line.ravel()[plan["line_idx"]]
+    q = looked_up.reshape(len(lines), -1).sum(axis=0).reshape(plan["n_u"], nx * nvv)
+    # Score of a cell: sum over its rows of Q at the band's upper edge minus
+    # Q at its lower edge (the chance-corrected plant count of the band).
+    score = (q[plan["hi"]] - q[plan["lo"]]).sum(axis=0)  # (ND * NP, Nvp)
+    nd, nph = plan["centre"].shape
+    score = score.T.reshape(nx * nvv, nd, nph)  # (Nvp, ND, NP)
 
     # The best cells, but only one per basin: a cell whose rows lie within a
     # quarter spacing of an already kept cell's rows, at the bottom and at the
@@ -348,18 +386,21 @@ def _coarse(mask, lines, *, spacing_px, vp_x_px, vp_v_px, n_phase, n_rows, band_
     ix, iv = np.unravel_index(ivp, (nx, nvv))
     x0, v0 = vp_x_px[ix], vp_v_px[iv]
     dd = spacing_px[idd]
-    cb = centre[idd, iph]
-    g_top = (float(v.min()) - v0) / (vb - v0)
+    cb = plan["centre"][idd, iph]
+    g_top = (float(np.min(lines)) - v0) / (vb - v0)
     ct = x0 + (cb - x0) * g_top  # centre row on the top line
     dt = dd * g_top
+    # Python floats: the loop runs over up to 40 n_keep candidates.
+    ldd, lcb, lct, ldt = np.log(dd).tolist(), cb.tolist(), ct.tolist(), np.maximum(dt, 1.0).tolist()
+    ddl = dd.tolist()
     kept = []
     for k in range(n_cand):
         same = False
         for j in kept:
-            db_ = (cb[k] - cb[j]) / dd[j]
-            dt_ = (ct[k] - ct[j]) / max(dt[j], 1.0)
-            if (abs(np.log(dd[k] / dd[j])) < 0.1 and abs(db_ - np.rint(db_)) < 0.25
-                    and abs(dt_ - np.rint(db_)) < 0.25):
+            db_ = (lcb[k] - lcb[j]) / ddl[j]
+            dt_ = (lct[k] - lct[j]) / ldt[j]
+            rb = round(db_)
+            if abs(ldd[k] - ldd[j]) < 0.1 and abs(db_ - rb) < 0.25 and abs(dt_ - rb) < 0.25:
                 same = True
                 break
         if not same:
@@ -390,25 +431,88 @@ def _pattern_search(score_fn, p, steps, *, n_levels, free, max_moves=6, ks=(-2.0
     """Compass search: every free parameter moved by +-1 and +-2 steps, all
     candidates scored in one batch; the best move is taken while it improves,
     then (or after ``max_moves`` moves) the steps are halved, ``n_levels``
-    times. Returns (p, score)."""
-    free = list(free)
-    ks = np.asarray(ks, float)
-    best = score_fn(p[None])[0]
-    steps = np.array(steps, float)
+    times.
+
+    ``p`` (7,) is one start, (S, 7) several (``steps`` (7,) or (S, 7)). Several
+    starts are searched independently but in lockstep, so that one call of
+    ``score_fn`` scores the moves of all of them (our own batching: the result
+    is that of searching them one by one); the score of the starts themselves
+    rides along with the first moves. Returns (p, score), shaped like the input.
+    """
+    p0 = np.array(p, float)
+    single = p0.ndim == 1
+    if single:
+        return _pattern_search_one(score_fn, p0, np.array(steps, float), n_levels=n_levels, free=free,
+                                   max_moves=max_moves, ks=ks)
+    p0 = np.atleast_2d(p0)
+    steps0 = np.broadcast_to(np.asarray(steps, float), p0.shape)
+    ps = [row.copy() for row in p0]
+    steps = [row.copy() for row in steps0]
+    unit = _compass_moves(free, ks, p0.shape[1])
+    n = len(unit)
+    n_starts = len(ps)
+    level, moves = [0] * n_starts, [0] * n_starts
+    deltas = [unit * s for s in steps]
+    best = None
+    while True:
+        act = [i for i in range(n_starts) if level[i] < n_levels]
+        if not act:
+            break
+        cand = [ps[i] + deltas[i] for i in act]
+        if best is None:
+            s = score_fn(np.concatenate([p0] + cand))
+            best, s = s[:n_starts].tolist(), s[n_starts:]
+        else:
+            s = score_fn(np.concatenate(cand) if len(cand) > 1 else cand[0])
+        s = s.reshape(len(act), n)
+        ks_best = s.argmax(axis=1).tolist()
+        for j, i in enumerate(act):
+            k = ks_best[j]
+            sk = float(s[j, k])
+            if sk > best[i]:
+                ps[i], best[i] = cand[j][k], sk
+                moves[i] += 1
+                if moves[i] < max_moves:
+                    continue
+            level[i] += 1
+            moves[i] = 0
+            steps[i] = steps[i] / 2
+            deltas[i] = unit * steps[i]
+    if best is None:
+        best = score_fn(p0).tolist()
+    return np.array(ps), np.array(best)
+
+
+def _compass_moves(free, ks, n_params):
+    """Unit moves of the compass search: row r moves parameter
+    ``free[r // len(ks)]`` by ``ks[r % len(ks)]`` steps."""
     n = len(free) * len(ks)
-    rows = np.repeat(np.arange(len(free)), len(ks))
-    cols = np.array(free)[rows]
-    mult = np.tile(ks, len(free))
+    unit = np.zeros((n, n_params))
+    unit[np.arange(n), np.repeat(list(free), len(ks))] = np.tile(np.asarray(ks, float), len(free))
+    return unit
+
+
+def _pattern_search_one(score_fn, p, steps, *, n_levels, free, max_moves, ks):
+    """:func:`_pattern_search` from a single start (the same search, without
+    the bookkeeping of several starts)."""
+    unit = _compass_moves(free, ks, len(p))
+    best = None
     for _ in range(n_levels):
+        delta = unit * steps
         for _ in range(max_moves):
-            cand = np.repeat(p[None], n, axis=0)
-            cand[np.arange(n), cols] += mult * steps[cols]
-            s = score_fn(cand)
-            k = int(np.argmax(s))
+            cand = p + delta
+            if best is None:
+                s = score_fn(np.concatenate([p[None], cand]))
+                best, s = float(s[0]), s[1:]
+            else:
+                s = score_fn(cand)
+            k = int(s.argmax())
             if not s[k] > best:
                 break
-            best, p = s[k], cand[k]
+            best, p = float(s[k]), cand[k]
         steps = steps / 2
+    if best is None:
+        best = float(score_fn(p[None])[0])
     return p, best
 
 
@@ -419,21 +523,44 @@ def _phase_counts(cm, t, params, band_ratio, width, n_phase):
 
     Returns the AND counts (plant pixels inside the bands) and the XNOR counts
     (pixels where template and mask agree), both (n_phase,), summed over lines.
+    The plant pixels of a band are ``cm`` linearly interpolated at its edges
+    (exact for the piecewise-constant line), the edges clipped to the image.
     """
     c, d = _poly_lines(params[None], t)
     c, d = c[0], d[0]
     d = np.maximum(d, 1.0)
-    # Only the rows that cross the image on some line (plus one each side).
-    i_lo = int(np.floor((-c / d).min())) - 1
-    i_hi = int(np.ceil(((width - c) / d).max())) + 1
-    ridx = np.arange(i_lo, i_hi + 1, dtype=float)
-    phi = np.arange(n_phase) / n_phase
-    centres = (c[None, :] + phi[:, None] * d[None, :])[:, :, None] + d[None, :, None] * ridx[None, None, :]
-    plant, area = _band_counts(cm, centres, (band_ratio * d)[None, :, None])
-    n_plant = cm[:, -1]
+    # On each line only the rows that cross the image (plus one each side;
+    # the others add exactly 0), flattened over (line, row): the top lines
+    # hold many rows, the bottom ones few (our own layout).
+    i_lo = np.floor(-c / d) - 1
+    count = (np.ceil((width - c) / d) + 1 - i_lo + 1).astype(np.intp)
+    line = np.repeat(np.arange(len(t)), count)
+    m = line.size
+    ridx = i_lo[line] + (np.arange(m) - np.repeat(np.cumsum(count) - count, count))
+    dl = d[line]
+    hw = band_ratio * dl
+    # Edge coordinates e = x + 0.5 of the lower edges (columns :m) and the
+    # upper ones (m:) of row ridx shifted by phi, x = c + (phi + ridx) d.
+    e = np.empty((n_phase, 2 * m))
+    np.multiply((np.arange(n_phase) / n_phase)[:, None] + ridx, dl, out=e[:, :m])
+    e[:, :m] += c[line] - hw + 0.5
+    np.add(e[:, :m], 2 * hw, out=e[:, m:])
+    np.clip(e, 0, width, out=e)
+    i0 = np.floor(e)
+    frac = e - i0
+    i0 += np.tile(line * float(cm.shape[1]), 2)  # index into the flattened lines
+    i0 = i0.astype(np.intp)
+    cm = cm.astype(float)
+    pixel = np.zeros_like(cm)  # pixel[l, j] = cm[l, j + 1] - cm[l, j], 0 at the right edge
+    np.subtract(cm[:, 1:], cm[:, :-1], out=pixel[:, :-1])
+    at = cm.ravel()[i0]
+    at += frac * pixel.ravel()[i0]
+    at = at.reshape(n_phase, 2, m).sum(axis=2)
+    e = e.reshape(n_phase, 2, m).sum(axis=2)
+    plant, area = at[:, 1] - at[:, 0], e[:, 1] - e[:, 0]
     # XNOR = agreements = pixels - plant outside bands - soil inside bands.
-    xnor = (width - n_plant[None, :] - area + 2 * plant).sum(axis=1)
-    return plant.sum(axis=1), xnor
+    xnor = width * len(t) - float(cm[:, -1].sum()) - area + 2 * plant
+    return plant, xnor
 
 
 def _centre_row_index(params, v_bottom_t, width):
@@ -474,38 +601,113 @@ def _lines_from(lines, h, v_top):
     return lines_px
 
 
+@functools.lru_cache(maxsize=16)
+def _scorer_geometry(t, rows, ridx, band_ratios, sub):
+    """The parts of a :class:`_Scorer` that depend only on the lines and the
+    template, not on the mask (our own: cached, so that a sequence of frames
+    builds them once). Arguments are tuples / numbers; returns read-only arrays."""
+    t = np.asarray(t, np.float32)
+    ridx = np.asarray(ridx, float)
+    offs, signs = _band_offsets(ridx, band_ratios)
+    outer = np.abs(np.tile(ridx, 2 * len(band_ratios))) > 1
+    basis_c, basis_d = _legendre_basis(t)
+    geometry = (
+        # Edge e = x * sub (+ sub / 2 from the parameters: see _Scorer) of
+        # edge k of line l, x = c + d * offs[k], at column l * K + k; then the
+        # spacing d of each line (for the validity test), in the same product.
+        np.concatenate([(sub * (basis_c[:, :, None] + basis_d[:, :, None] * offs)).reshape(7, -1), basis_d], axis=1),
+        # The table row of each column, for cv2.remap (one row per candidate).
+        np.repeat(np.repeat(np.asarray(rows, np.float32), len(offs))[None, :], 64, axis=0),
+        np.stack([np.tile(np.where(outer, 0.0, signs), len(t)), np.tile(np.where(outer, signs, 0.0), len(t))], axis=1),
+    )
+    for a in geometry:
+        a.flags.writeable = False
+    return geometry
+
+
 class _Scorer:
     """Chance-corrected XNOR scores of row models on a set of lines.
 
-    Candidates whose vanishing point (of the straight part) leaves the prior
-    range get -inf: the camera looks along the rows.
+    ``table`` holds the upsampled chance-corrected prefix sums of the lines
+    (:func:`_upsample_prefix`), ``rows`` the rows of it to score on, ``t``
+    their normalised line coordinate. Each band edge x (pixel-centre
+    coordinates) is looked up at the nearest 1/sub pixel (edge coordinate
+    x + 0.5), clipped to the image. Invalid geometries (spacing <= 1 px on an
+    analysed line) get -inf, and so do candidates whose vanishing point (of
+    the straight part) leaves the prior range: the camera looks along the rows.
+
+    Our own vectorisation: the edge positions of all candidates are one
+    matrix product of the parameters with a precomputed (7, lines x edges)
+    basis; ``cv2.remap`` (nearest neighbour, border replicated) looks them
+    up in the table, which rounds and clips in one pass; the score is one
+    product with the edge signs (the three central rows and the outer ones
+    summed apart, which keeps the sums exact; see ``_TABLE_QUANTUM``).
     """
 
-    def __init__(self, mask, lines_px, v_ref, v_scale, ridx, band_ratios, outer_weight, vp_range_px):
-        cm, frac = _line_prefix(mask, lines_px)
-        self.table, self.stride = _upsample_prefix(_excess_prefix(cm, frac))
-        self.t = ((lines_px - v_ref) / v_scale).astype(np.float32)
-        offs, signs = _band_offsets(ridx, band_ratios)
-        row_of_edge = np.tile(ridx, 2 * len(band_ratios))
-        self.offs = offs
-        self.signs = (signs * np.where(np.abs(row_of_edge) > 1, outer_weight, 1.0)).astype(np.float32)
+    def __init__(self, table, rows, t, ridx, band_ratios, outer_weight, vp_range_px, sub=_SUB):
+        self.table, self.rows, self.t = table, tuple(int(r) for r in rows), tuple(np.asarray(t, float).tolist())
+        self.ridx, self.band_ratios, self.sub = tuple(np.asarray(ridx, float).tolist()), tuple(band_ratios), sub
+        self.outer_weight, self.vp_range_px = float(outer_weight), vp_range_px
         self.vp_lo, self.vp_hi = vp_range_px
+        self.edge_basis, self.edge_rows, self.edge_signs = _scorer_geometry(
+            self.t, self.rows, self.ridx, self.band_ratios, sub
+        )
+        self.n_edges = self.edge_rows.shape[1]
+        self.use_remap = table.shape[1] < _REMAP_LIMIT and self.n_edges < _REMAP_LIMIT
+
+    def _look_up(self, e):
+        """Table entries at the edge coordinates e (N, lines x edges), rounded
+        to the nearest entry (half to even) and clipped to the table."""
+        n = len(e)
+        if self.use_remap and n < _REMAP_LIMIT:
+            if n > len(self.edge_rows):
+                self.edge_rows = np.repeat(self.edge_rows[:1], 2 * n, axis=0)
+            return cv2.remap(self.table, e, self.edge_rows[:n], cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        # The same in numpy, for tables wider than cv2.remap takes.
+        idx = np.clip(np.rint(e), 0, self.table.shape[1] - 1).astype(np.intp)
+        idx += (self.edge_rows[0] * self.table.shape[1]).astype(np.intp)
+        return self.table.ravel()[idx]
 
     def every_other_line(self):
         """The same scorer on every other line (a cheaper first pass)."""
-        half = object.__new__(_Scorer)
-        half.__dict__.update(self.__dict__)
-        half.table = self.table.reshape(-1, self.stride)[::2].ravel()
-        half.t = self.t[::2]
-        return half
+        return _Scorer(self.table, self.rows[::2], self.t[::2], self.ridx, self.band_ratios,
+                       self.outer_weight, self.vp_range_px, self.sub)
 
     def __call__(self, p):
-        s = _excess_score(self.table, self.stride, self.t, p, self.offs, self.signs)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0 = -p[:, 3] / p[:, 4]
-            xv = p[:, 0] + p[:, 1] * t0
-        s[(p[:, 4] > 0) & ((xv < self.vp_lo) | (xv > self.vp_hi))] = -np.inf
+        p32 = p.astype(np.float32)
+        # Edge coordinate (x + 0.5) * sub, in table steps: c0 + 0.5 shifts every edge by half a pixel.
+        p32[:, 0] += 0.5
+        e_and_d = p32 @ self.edge_basis
+        inner_outer = self._look_up(e_and_d[:, : self.n_edges]) @ self.edge_signs
+        s = 2.0 * (inner_outer[:, 0] + self.outer_weight * inner_outer[:, 1])
+        s[e_and_d[:, self.n_edges :].min(axis=1) <= 1.0] = -np.inf
+        # Vanishing point x = c0 + c1 t0 at d(t0) = 0, t0 = -d0 / d1 (straight part).
+        converging = p[:, 4] > 0
+        xv = p[:, 0] - p[:, 1] * np.divide(p[:, 3], p[:, 4], out=np.zeros(len(p)), where=converging)
+        s[converging & ((xv < self.vp_lo) | (xv > self.vp_hi))] = -np.inf
         return s
+
+
+@functools.lru_cache(maxsize=16)
+def _grids(h, w, lines, v_top, coarse_lines, sp, vpx, vph):
+    """Analysed lines, coarse lines and the coarse grid of a frame size and
+    options (hashable arguments; cached, read-only arrays).
+
+    The coarse grid: spacing and vanishing-point height log-spaced (the rows'
+    angles vary as 1 / height), vanishing-point x linear; vanishing points
+    below the top analysed line are dropped.
+    """
+    lines_px = _lines_from(lines, h, v_top)
+    coarse_px = np.unique(np.rint(np.linspace(lines_px.min(), lines_px.max(), coarse_lines)).astype(int))
+    vb = h - 1.0
+    spacing_px = w * np.geomspace(sp[0], sp[1], _GRID_SPACING)
+    vp_x_px = w / 2 + w * np.linspace(vpx[0], vpx[1], _GRID_VP_X)
+    vp_v_px = vb - h * np.geomspace(vph[0], vph[1], _GRID_VP_V)
+    vp_v_px = vp_v_px[vp_v_px < lines_px.min() - 2]
+    grids = (lines_px, coarse_px, spacing_px, vp_x_px, vp_v_px)
+    for a in grids:
+        a.flags.writeable = False
+    return grids
 
 
 def fit_rows(
@@ -630,18 +832,15 @@ def fit_rows(
     coarse_lines = _check_int(coarse_lines, "coarse_lines", 3)
     n_starts = _check_int(n_starts, "n_starts", 1)
     n_phase = _check_int(n_phase, "n_phase", 4)
-    lines_px = _lines_from(lines, h, int(np.floor(top_fraction * (h - 1))))
-    coarse_px = np.unique(np.rint(np.linspace(lines_px.min(), lines_px.max(), coarse_lines)).astype(int))
-
-    # (1) Coarse grid: spacing and vanishing-point height log-spaced (the
-    # rows' angles vary as 1 / height), vanishing-point x linear.
-    vb = h - 1.0
-    spacing_px = w * np.geomspace(sp[0], sp[1], _GRID_SPACING)
-    vp_x_px = w / 2 + w * np.linspace(vpx[0], vpx[1], _GRID_VP_X)
-    vp_v_px = vb - h * np.geomspace(vph[0], vph[1], _GRID_VP_V)
-    vp_v_px = vp_v_px[vp_v_px < lines_px.min() - 2]
+    v_top = int(np.floor(top_fraction * (h - 1)))
+    if not (isinstance(lines, numbers.Integral) and not isinstance(lines, bool)):
+        lines = tuple(_lines_from(lines, h, v_top).tolist())
+    lines_px, coarse_px, spacing_px, vp_x_px, vp_v_px = _grids(h, w, lines, v_top, coarse_lines, sp, vpx, vph)
     if vp_v_px.size == 0:
         raise ValueError(f"vp_height={vp_height!r} puts every vanishing point below the top analysed line")
+    vb = h - 1.0
+
+    # (1) Coarse grid over (vanishing point, bottom spacing, phase).
     starts, _ = _coarse(
         mask, coarse_px, spacing_px=spacing_px, vp_x_px=vp_x_px, vp_v_px=vp_v_px,
         n_phase=n_phase, n_rows=n_rows, band_ratio=coarse_band_ratio, step_px=_GRID_STEP_PX, n_keep=n_starts,
@@ -655,18 +854,15 @@ def fit_rows(
     v_scale = max((lines_px.max() - lines_px.min()) / 2.0, 1.0)
     ridx = np.arange(-(n_rows // 2), n_rows // 2 + 1, dtype=float)
     vp_range = (w / 2 + w * vpx[0], w / 2 + w * vpx[1])
-    score_all = _Scorer(mask, lines_px, v_ref, v_scale, ridx, band_ratios, outer_weight, vp_range)
+    cm, frac = _line_prefix(mask, lines_px)
+    table = _upsample_prefix(_excess_prefix(cm, frac))
+    t = (lines_px - v_ref) / v_scale
+    score_all = _Scorer(table, np.arange(len(lines_px)), t, ridx, band_ratios, outer_weight, vp_range)
     score_half = score_all.every_other_line()
-    best_p, best_s = None, -np.inf
-    for p_abs in starts:
-        p = _to_normalised(p_abs, v_ref, v_scale)
-        d0 = p[3]
-        steps = np.array([0.08, 0.08, 0.0, 0.04, 0.04, 0.0, 0.0]) * d0
-        p, _ = _pattern_search(score_half, p, steps, n_levels=2, free=(0, 3, 1, 4), max_moves=3)
-        s = score_all(p[None])[0]
-        if s > best_s:
-            best_p, best_s = p, s
-    p = best_p
+    starts = np.array([_to_normalised(p_abs, v_ref, v_scale) for p_abs in starts])
+    steps = np.array([0.08, 0.08, 0.0, 0.04, 0.04, 0.0, 0.0]) * starts[:, 3:4]
+    ends, _ = _pattern_search(score_half, starts, steps, n_levels=2, free=(0, 3, 1, 4), max_moves=3)
+    p = ends[int(np.argmax(score_all(ends)))]
     steps = np.array([0.02, 0.02, 0.05, 0.01, 0.01, 0.01, 0.03]) * p[3]
     free = (0, 3, 1, 4, 2, 5, 6) if curvature else (0, 3, 1, 4)
     p, _ = _pattern_search(score_half, p, steps, n_levels=1, free=free, max_moves=6)
@@ -680,13 +876,11 @@ def fit_rows(
     # (3) Confidence, Eq. (2), over the lateral phase with the geometry fixed,
     # on the lines where the rows are resolved (d >= 3% of W; near the
     # vanishing point they merge and would only add noise).
-    t = (lines_px - v_ref) / v_scale
     _, d_fit = _poly_lines(p[None], t)
     keep = d_fit[0] >= 0.03 * w
     if keep.sum() < 3:
         keep = d_fit[0] >= np.sort(d_fit[0])[-3]
-    cm, _ = _line_prefix(mask, lines_px[keep])
-    corr, xnor = _phase_counts(cm, t[keep], p, confidence_band_ratio, w, n_phase)
+    corr, xnor = _phase_counts(cm[keep], t[keep], p, confidence_band_ratio, w, n_phase)
     lo, hi = float(corr.min()), float(corr.max())
     confidence = (hi - lo) / (hi + lo) if hi + lo > 0 else 0.0
     score = float(xnor[0]) / (w * int(keep.sum()))

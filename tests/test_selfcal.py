@@ -150,3 +150,49 @@ def test_bad_options(kwargs, name):
 def test_empty_mask_gives_zero_confidence():
     fit = fit_rows(np.zeros((H, W), bool))
     assert fit.confidence == 0.0
+
+
+def test_fit_rows_deterministic_across_calls():
+    # The look-up plans are cached per frame size and options: fitting another
+    # mask in between (and a differently sized one) must not change a result.
+    a = rows_mask(vp_x=160, vp_v=-60, spacing_bottom=110, centre_bottom=150)
+    b = rows_mask(vp_x=190, vp_v=-20, spacing_bottom=90, centre_bottom=185, curvature=8.0)
+    first = fit_rows(a)
+    fit_rows(b)
+    fit_rows(a[:, :200])
+    assert fit_rows(a) == first
+
+
+def test_scorer_look_up_paths_agree():
+    # The refinement looks its tables up with cv2.remap, or with numpy where a
+    # table is too wide for cv2.remap; both must give the same scores.
+    from rowlib import selfcal
+
+    m = rows_mask(vp_x=175, vp_v=-40, spacing_bottom=70, centre_bottom=178) | (
+        np.random.default_rng(3).random((H, W)) < 0.05
+    )
+    lines = np.unique(np.rint(np.linspace(0, H - 1, 32)).astype(int))
+    cm, frac = selfcal._line_prefix(m, lines)
+    table = selfcal._upsample_prefix(selfcal._excess_prefix(cm, frac))
+    t = (lines - 119.5) / 119.5
+    scorer = selfcal._Scorer(table, np.arange(len(lines)), t, np.arange(-2.0, 3.0), (0.05, 0.1, 0.2), 0.5, (80, 240))
+    p = np.array([178.0, 10.0, 0.0, 50.0, 20.0, 0.0, 0.0]) + np.random.default_rng(4).normal(0, 20, (300, 7))
+    via_remap = scorer(p)
+    scorer.use_remap = False
+    assert np.array_equal(scorer(p), via_remap)
+    assert 100 < np.isfinite(via_remap).sum() < len(p)  # valid candidates, and some out of the prior range
+
+
+def test_fit_rows_wider_than_cv2_remap():
+    # 8200 px: the refinement's quarter-pixel tables (4 W + 1 columns) and the
+    # coarse grid's look-ups exceed what cv2.remap takes; numpy takes over.
+    h, w = 40, 8200
+    v = np.arange(h, dtype=float)[:, None]
+    g = (v + 30) / (h - 1 + 30)  # vanishing point 30 lines above the image
+    d = 0.2 * w * g
+    c = w / 2 + 15 * g  # centre row 15 px right of the image centre on the bottom line
+    ph = (np.arange(w, dtype=float)[None, :] - c) / d
+    fit = fit_rows(np.abs(ph - np.rint(ph)) <= 0.1)
+    assert abs(float(fit.row_x(h - 1, 0)) - (w / 2 + 15)) <= 0.03 * 0.2 * w
+    assert abs(float(fit.spacing(h - 1)) - 0.2 * w) <= 0.03 * 0.2 * w
+    assert fit.confidence > 0.9
