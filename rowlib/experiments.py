@@ -106,12 +106,15 @@ VARIANTS = (
 )
 
 
-def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "standing"):
+def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "standing",
+                   row_width_m: float | None = None):
     """The algorithm object of a table row (section 2.3).
 
     ``plants`` is the twin's plant model (:data:`~rowlib.twin.PLANT_MODELS`):
-    the pattern templates take the plants as they are drawn, a ground band of
-    the plant width for flat plants, the crop's plant volume for standing ones.
+    the pattern templates take the plants as they are drawn, the crop's plant
+    volume for standing ones, and for flat ones a ground band of width
+    ``row_width_m`` (:meth:`~rowlib.twin.FieldTwin.row_width_m`, measured on the
+    twin as a user measures the rows; the crop's plant width when omitted).
     """
     opts = dict(variant.options)
     if plants not in PLANT_MODELS:
@@ -123,12 +126,13 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "
         return cls(camera, crop, undistort=variant.variant == "No Dist.", **opts)
     if variant.algorithm == "Pattern":
         # a wrong guess of the plants: template volume scaled from the crop's
+        sizes = dict(height=crop.plant_height_m, width=crop.plant_width_m)
+        if plants == "flat":
+            sizes = dict(height=0.0, width=crop.plant_width_m if row_width_m is None else float(row_width_m))
         for name in ("height", "width"):
             factor = opts.pop(f"plant_{name}_factor", None)
-            if factor is not None:
-                opts[f"plant_{name}_m"] = getattr(crop, f"plant_{name}_m") * float(factor)
-        if plants == "flat":
-            opts["plant_height_m"] = 0.0
+            if factor is not None or plants == "flat":
+                opts[f"plant_{name}_m"] = sizes[name] * (1.0 if factor is None else float(factor))
         lines = {"All Lines": None, "20 Lines": 20, "10 Lines": 10}.get(variant.variant, "bad")
         if lines == "bad":
             raise ValueError(f"unknown pattern variant {variant.variant!r}")
@@ -200,7 +204,8 @@ def _setup(sweep: Sweep):
     cond = CONDITIONS[sweep.condition]
     twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,
                      vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed)
-    algorithms = [(v, make_algorithm(v, camera, crop, sweep.plants)) for v in sweep.variants]
+    row_width_m = twin.row_width_m() if sweep.plants == "flat" else None
+    algorithms = [(v, make_algorithm(v, camera, crop, sweep.plants, row_width_m)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms
 
 

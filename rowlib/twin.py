@@ -322,6 +322,38 @@ class FieldTwin:
         frame = lit.render(0.0, index=_CALIBRATION_INDEX)
         return target_tint(frame.rgb, roi=frame.mask_crop)
 
+    def row_width_m(self, n_frames: int = 8) -> float:
+        """Width of the ground band that the rows cover at least half of the time, metres.
+
+        What a user measures on the segmented image of their own field to set
+        a template's plant width: the XNOR score (section 2.3.4) is best served
+        by a template holding the pixels that are more often plant than soil.
+        Measured on calibration frames of this field (indices no data set
+        uses; no weeds, missing plants, yaw or shade), from the true crop mask:
+        the cover of the image pixels by their ground distance to the nearest
+        sowing line, in 1 cm bins, and where it falls below one half.
+        """
+        calib = FieldTwin(self.camera, self.crop, weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0,
+                          shading=False, distorted=self.distorted, plants=self.plants, seed=self.seed,
+                          plants_dir=self.plants_dir)
+        h, w = self.camera.size
+        uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+        X, _ = self.camera.image_to_ground(uu, vv, distorted=self.distorted)
+        d = self.crop.distance_to_rows_m(X)
+        ok = np.isfinite(d)
+        edges = np.arange(0.0, self.crop.row_spacing_m / 2 + 0.01, 0.01)
+        idx = np.digitize(d[ok], edges) - 1
+        counts = np.bincount(idx, minlength=edges.size)[:edges.size - 1]
+        plant = np.zeros(edges.size - 1)
+        for i in range(n_frames):
+            m = calib.render(0.0, index=_CALIBRATION_INDEX + 1 + i).mask_crop[ok]
+            plant += np.bincount(idx, weights=m, minlength=edges.size)[:edges.size - 1]
+        cover = plant / np.maximum(counts * n_frames, 1)
+        below = np.flatnonzero(cover < 0.5)
+        if below.size == 0:
+            return float(self.crop.row_spacing_m)
+        return float(2 * edges[below[0]])
+
     def dataset(self, offsets_m, per_offset: int = 50):
         """Yield ``per_offset`` frames for each offset of ``offsets_m``, in order."""
         offsets = np.atleast_1d(np.asarray(offsets_m, dtype=float))

@@ -119,7 +119,11 @@ def test_make_algorithm_scales_the_template_plants(small_cam):
 def test_make_algorithm_matches_the_templates_to_the_twins_plants(small_cam):
     soy = Crop.soybean()
     v = Variant("Pattern", "20 Lines")
-    assert make_algorithm(v, small_cam, soy, "flat").plant_height_m == 0.0
+    flat = make_algorithm(v, small_cam, soy, "flat", row_width_m=0.2)
+    assert flat.plant_height_m == 0.0 and flat.plant_width_m == 0.2
+    assert make_algorithm(v, small_cam, soy, "flat").plant_width_m == soy.plant_width_m
+    wide = make_algorithm(v.with_options(plant_width_factor=1.5), small_cam, soy, "flat", row_width_m=0.2)
+    assert wide.plant_width_m == pytest.approx(0.3, abs=1e-12)
     assert make_algorithm(v, small_cam, soy, "standing").plant_height_m == soy.plant_height_m
     assert make_algorithm(v, small_cam, soy).plant_height_m == soy.plant_height_m
     with pytest.raises(ValueError, match="plants"):

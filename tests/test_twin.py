@@ -156,3 +156,21 @@ def test_flat_plants_stay_on_their_ground_band_and_standing_ones_reach_into_the_
         outside[plants] = np.mean([(m & (d > 0.7 * crop.plant_width_m)).sum() / max(m.sum(), 1) for m in masks])
     assert outside["flat"] < 0.05, outside
     assert outside["standing"] > 2 * outside["flat"], outside
+
+
+@pytest.mark.parametrize("crop", [Crop.maize(), Crop.soybean()], ids=lambda c: c.name)
+def test_row_width_is_the_xnor_best_template_width(cam, crop):
+    """A ground-band template of the measured row width agrees with weed-free frames better than wider or narrower ones."""
+    from rowlib.pattern import PatternMatcher
+
+    twin = FieldTwin(cam, crop, weed_cover=0.0, missing=0.05, seed=8)
+    width = twin.row_width_m()
+    assert 0.3 * crop.plant_width_m < width <= crop.row_spacing_m
+    masks = [twin.render(0.0, index=i).mask_crop for i in range(4)]
+
+    def agreement(w_m):
+        pm = PatternMatcher(cam, crop, plant_height_m=0.0, plant_width_m=w_m, offsets_m=[-0.01, 0.0, 0.01])
+        return sum(int(pm.scores(m)[1]) for m in masks)
+
+    best = agreement(width)
+    assert best > agreement(0.75 * width) and best > agreement(min(1.3 * width, 0.95 * crop.row_spacing_m))
