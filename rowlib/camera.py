@@ -406,7 +406,8 @@ class Camera:
             Ground X covered, metres.
         y_range_m : (float, float), optional
             Ground Y covered, metres; by default from the ground seen at the
-            bottom of the image centre to twice the distance of the image centre.
+            bottom of the image centre to as far beyond the ground point at the
+            image centre (a window centred where the camera looks).
         px_per_m : float
             Resolution of the bird's-eye image.
 
@@ -422,7 +423,10 @@ class Camera:
         if y_range_m is None:
             _, y_near = self.image_to_ground(self.cx, self.height - 1, distorted=False)
             _, y_mid = self.image_to_ground(self.cx, self.cy, distorted=False)
-            y_range_m = (float(y_near), 2.0 * float(y_mid))
+            # centred on the ground point at the image centre, where the offset is
+            # defined (the rows' yaw pivots there): a yaw then shifts the near and
+            # far halves of the view in opposite directions and the fold barely moves
+            y_range_m = (float(y_near), 2.0 * float(y_mid) - float(y_near))
         y0, y1 = (check_finite(v, "y_range_m") for v in y_range_m)
         if not (x1 > x0 and y1 > y0 > 0):
             raise ValueError(f"need x_range_m increasing and 0 < y_range_m increasing, got {x_range_m}, {y_range_m}")
