@@ -8,9 +8,11 @@ resolution), the phase of its maximum gives the offset, and the confidence is
 Eq. (1) on the folded histogram.
 
 Columns of the bird's-eye view see different numbers of valid ground pixels
-(the view is a trapezoid), so each column sum is divided by its count of valid
-pixels: the histogram is the fraction of plant pixels per column, whose
-largest possible value is 1, which is Eq. (1)'s normalisation.
+(the view is a trapezoid). The histogram is the column sums, and the fold adds
+the columns of each phase bin as the paper adds the portions of the histogram:
+each bin holds the fraction of plant pixels among all the valid bird's-eye
+pixels of its columns, so every ground pixel counts once and the largest
+possible value is 1, which is Eq. (1)'s normalisation.
 
 With ``undistort=True`` the lens distortion is corrected before the warp
 ("No Dist."); otherwise the homography is applied to the distorted mask
@@ -68,8 +70,8 @@ class SingleHistogram:
         ones = np.ones(camera.size, bool)
         self.valid = self._warp(ones)                  # fraction of valid pixels per bird's-eye pixel
         self.valid_per_column = self.valid.sum(axis=0)
-        # columns that see less than a tenth of the ground of the best column are left out
-        self.weights = (self.valid_per_column > 0.1 * self.valid_per_column.max()).astype(float)
+        # each column weighs as many as its valid pixels: every ground pixel counts once
+        self.weights = self.valid_per_column.astype(float)
 
     def _warp(self, mask):
         img = mask.view(np.uint8) * np.uint8(255)
