@@ -208,3 +208,13 @@ def test_cache_key_follows_the_task(tiny):
     assert dataclasses.replace(tiny, variants=TINY_VARIANTS[:1]).key(0.05) != key
     # the other displacements of the sweep are not part of a task
     assert dataclasses.replace(tiny, offsets_m=(0.05, 0.1)).key(0.05) == key
+
+
+def test_yaw_sensitivity_finds_where_a_method_measures():
+    table = ex.yaw_sensitivity("soybean", n_frames=10, variants=(Variant("Hist", "No Dist."),
+                                                                 Variant("Pattern", "20 Lines")))
+    assert list(table.index) == [("Hist", "No Dist."), ("Pattern", "20 Lines")]
+    assert np.isfinite(table.to_numpy()).all()
+    assert (table.sd_without_yaw_mm <= table.sd_mm + 1e-9).all()
+    # both look beyond the pivot, less than the far edge of the view (2.7 m) beyond it
+    assert ((table.slope_m > 0.0) & (table.slope_m < 1.6)).all()
