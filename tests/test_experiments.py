@@ -14,6 +14,7 @@ import pytest
 import rowlib.experiments as ex
 from rowlib import Camera, Crop
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
+from rowlib.sensitivity import yaw_sensitivity
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -211,7 +212,7 @@ def test_cache_key_follows_the_task(tiny):
 
 
 def test_yaw_sensitivity_finds_where_a_method_measures():
-    table = ex.yaw_sensitivity("soybean", n_frames=10, variants=(Variant("Hist", "No Dist."),
+    table = yaw_sensitivity("soybean", n_frames=10, variants=(Variant("Hist", "No Dist."),
                                                                  Variant("Pattern", "20 Lines")))
     assert list(table.index) == [("Hist", "No Dist."), ("Pattern", "20 Lines")]
     assert np.isfinite(table.to_numpy()).all()
