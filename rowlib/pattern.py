@@ -4,8 +4,9 @@ From the camera (height, tilt, field of view, lens distortion) and the crop
 (row spacing, plant height and width) a bank of binary templates is computed
 once, one per candidate lateral offset: a pixel of a template is True when its
 ray crosses the volume that the plants occupy around a sowing line (a slab of
-the plant width, from the ground to the plant height), so perspective and lens
-distortion are both in the template and the frame needs no correction.
+the plant width, from the ground to the plant height; for flat plants,
+``plant_height_m=0``, the ground band of the plant width), so perspective and
+lens distortion are both in the template and the frame needs no correction.
 
 Per frame, the score of a template is the number of analysed pixels where
 XNOR(template, mask) is 1 (section 2.3.4); the offset is that of the best
