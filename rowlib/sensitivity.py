@@ -36,7 +36,9 @@ def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40,
         ``sd_mm`` (scatter of the estimates) and ``sd_without_yaw_mm`` (of
         the residuals of the fit: the scatter the yaw does not explain).
     """
-    sweep = Sweep(crop, condition, (0.0,), per_offset=n_frames, seed=seed, variants=tuple(variants))
+    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 3:
+        raise ValueError(f"n_frames must be an int >= 3 (a line fit needs a spread), got n_frames={n_frames!r}")
+    sweep = Sweep(crop, condition, (0.0,), per_offset=int(n_frames), seed=seed, variants=tuple(variants))
     twin, tint, algorithms = _setup(sweep)
     tan_yaw, estimates = [], {v: [] for v, _ in algorithms}
     for index in range(n_frames):

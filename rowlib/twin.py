@@ -333,6 +333,8 @@ class FieldTwin:
         the cover of the image pixels by their ground distance to the nearest
         sowing line, in 1 cm bins, and where it falls below one half.
         """
+        if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
+            raise ValueError(f"n_frames must be an int >= 1, got n_frames={n_frames!r}")
         calib = FieldTwin(self.camera, self.crop, weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0,
                           shading=False, distorted=self.distorted, plants=self.plants, seed=self.seed,
                           plants_dir=self.plants_dir)

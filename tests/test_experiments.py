@@ -219,3 +219,9 @@ def test_yaw_sensitivity_finds_where_a_method_measures():
     assert (table.sd_without_yaw_mm <= table.sd_mm + 1e-9).all()
     # both look beyond the pivot, less than the far edge of the view (2.7 m) beyond it
     assert ((table.slope_m > 0.0) & (table.slope_m < 1.6)).all()
+
+
+@pytest.mark.parametrize("n_frames", [0, 2, 2.5, True])
+def test_yaw_sensitivity_rejects_too_few_frames(n_frames):
+    with pytest.raises(ValueError, match="n_frames"):
+        yaw_sensitivity("soybean", n_frames=n_frames)

@@ -174,3 +174,9 @@ def test_row_width_is_the_xnor_best_template_width(cam, crop):
 
     best = agreement(width)
     assert best > agreement(0.75 * width) and best > agreement(min(1.3 * width, 0.95 * crop.row_spacing_m))
+
+
+@pytest.mark.parametrize("n_frames", [0, -1, 1.5, True])
+def test_row_width_rejects_bad_frame_counts(cam, n_frames):
+    with pytest.raises(ValueError, match="n_frames"):
+        FieldTwin(cam, Crop.soybean()).row_width_m(n_frames=n_frames)
