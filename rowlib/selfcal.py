@@ -441,9 +441,6 @@ def _pattern_search(score_fn, p, steps, *, n_levels, free, max_moves=6, ks=(-2.0
     """
     p0 = np.array(p, float)
     single = p0.ndim == 1
-    if single:
-        return _pattern_search_one(score_fn, p0, np.array(steps, float), n_levels=n_levels, free=free,
-                                   max_moves=max_moves, ks=ks)
     p0 = np.atleast_2d(p0)
     steps0 = np.broadcast_to(np.asarray(steps, float), p0.shape)
     ps = [row.copy() for row in p0]
@@ -480,6 +477,8 @@ def _pattern_search(score_fn, p, steps, *, n_levels, free, max_moves=6, ks=(-2.0
             deltas[i] = unit * steps[i]
     if best is None:
         best = score_fn(p0).tolist()
+    if single:
+        return ps[0], float(best[0])
     return np.array(ps), np.array(best)
 
 
@@ -490,30 +489,6 @@ def _compass_moves(free, ks, n_params):
     unit = np.zeros((n, n_params))
     unit[np.arange(n), np.repeat(list(free), len(ks))] = np.tile(np.asarray(ks, float), len(free))
     return unit
-
-
-def _pattern_search_one(score_fn, p, steps, *, n_levels, free, max_moves, ks):
-    """:func:`_pattern_search` from a single start (the same search, without
-    the bookkeeping of several starts)."""
-    unit = _compass_moves(free, ks, len(p))
-    best = None
-    for _ in range(n_levels):
-        delta = unit * steps
-        for _ in range(max_moves):
-            cand = p + delta
-            if best is None:
-                s = score_fn(np.concatenate([p[None], cand]))
-                best, s = float(s[0]), s[1:]
-            else:
-                s = score_fn(cand)
-            k = int(s.argmax())
-            if not s[k] > best:
-                break
-            best, p = float(s[k]), cand[k]
-        steps = steps / 2
-    if best is None:
-        best = float(score_fn(p[None])[0])
-    return p, best
 
 
 def _phase_counts(cm, t, params, band_ratio, width, n_phase):
