@@ -238,13 +238,13 @@ class FastGuidance:
         # Evenly spaced windows inside the frame are one strided view of it, (n_rows, n_win * W, 3)
         # pixels, that OpenCV widens to RGBA directly; otherwise the window rows are gathered first.
         self._rgb_view = ((rows[0] - p) * w * 3, (step * w * 3, 3, 1)) if uniform else None
-        self._gathered = None if uniform else np.empty((n_rows * n_win, w, 3), np.uint8)
+        self._gathered = np.empty((n_rows * n_win, w, 3), np.uint8)
         self._win_rgba = np.empty((n_rows, n_win * w, 4), np.uint8)
         # alpha is 255, so each pixel read as a little-endian int32 is its colour code minus 2**24:
         # a negative index that counts from the end of the table, i.e. the code itself
         self._win_index = self._win_rgba.view(_INDEX)[..., 0]
         self._seg = np.empty((n_rows, n_win, w), np.bool_)
-        # window sums of a 0/1 k x k median fit in uint8 up to k = 15
+        # the window sums of a 0/1 median fit in uint8 up to a 15 x 15 median
         sum_dtype = np.uint8 if pm.median ** 2 <= 255 else np.uint16
         n_med = self._med_hi - self._med_lo + 1
         self._vsum = np.empty((n_rows, n_med, w), sum_dtype)
@@ -330,9 +330,7 @@ class FastGuidance:
             offset, strides = self._rgb_view
             src = np.ndarray((n_rows, n_win * w, 3), np.uint8, buffer=rgb, offset=offset, strides=strides)
         else:
-            src = np.take(rgb, self._window_rows.ravel(), axis=0, out=self._gathered
-                          if self._gathered is not None else np.empty((n_rows * n_win, w, 3), np.uint8))
-            src = src.reshape(n_rows, n_win * w, 3)
+            src = np.take(rgb, self._window_rows.ravel(), axis=0, out=self._gathered).reshape(n_rows, n_win * w, 3)
         cv2.cvtColor(src, cv2.COLOR_RGB2RGBA, dst=self._win_rgba)
         # mode="wrap" maps the negative indices (code - 2**24) to the codes
         seg = np.take(self.lut, self._win_index.reshape(self._seg.shape), out=self._seg, mode="wrap")
