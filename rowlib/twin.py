@@ -308,6 +308,13 @@ class FieldTwin:
         )
         return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
 
+    def _with(self, **changes) -> "FieldTwin":
+        """This twin with some parameters changed (for its calibration frames)."""
+        params = dict(weed_cover=self.weed_cover, missing=self.missing, double=self.double,
+                      vp_noise_deg=self.vp_noise_deg, shading=self.shading, distorted=self.distorted,
+                      plants=self.plants, seed=self.seed, plants_dir=self.plants_dir)
+        return FieldTwin(self.camera, self.crop, **(params | changes))
+
     def crop_tint(self):
         """Target tint (a*, b*) a user would pick on this field (section 2.1).
 
@@ -316,10 +323,7 @@ class FieldTwin:
         drawn the region of interest around sunlit crop.
         """
         # in full light, as a user would pick a sunlit patch of crop
-        lit = FieldTwin(self.camera, self.crop, weed_cover=self.weed_cover, missing=self.missing,
-                        double=self.double, vp_noise_deg=self.vp_noise_deg, shading=False,
-                        distorted=self.distorted, plants=self.plants, seed=self.seed, plants_dir=self.plants_dir)
-        frame = lit.render(0.0, index=_CALIBRATION_INDEX)
+        frame = self._with(shading=False).render(0.0, index=_CALIBRATION_INDEX)
         return target_tint(frame.rgb, roi=frame.mask_crop)
 
     def row_width_m(self, n_frames: int = 8) -> float:
@@ -335,9 +339,7 @@ class FieldTwin:
         """
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
             raise ValueError(f"n_frames must be an int >= 1, got n_frames={n_frames!r}")
-        calib = FieldTwin(self.camera, self.crop, weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0,
-                          shading=False, distorted=self.distorted, plants=self.plants, seed=self.seed,
-                          plants_dir=self.plants_dir)
+        calib = self._with(weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0, shading=False)
         h, w = self.camera.size
         uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
         X, _ = self.camera.image_to_ground(uu, vv, distorted=self.distorted)
