@@ -22,6 +22,8 @@ import time
 import cv2
 import pandas as pd
 
+from rowlib.fastpath import ENGINES
+from rowlib.results import atomic_write
 from rowlib.timing import bench_table, machine_description
 
 #: Targets of issue 4 at 240x320 (median per frame): (max fast us, min speedup).
@@ -36,6 +38,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=20, help="timed passes over the frames (default 20)")
     parser.add_argument("--threads", type=int, default=None,
                         help="OpenCV threads for both implementations (default: OpenCV's own choice)")
+    parser.add_argument("--engine", default="auto", choices=("auto",) + ENGINES,
+                        help=f"the fast path's per-frame engine (default: auto, the first of {', '.join(ENGINES)})")
     parser.add_argument("--csv", default=None, help="also write the table to this CSV file")
     args = parser.parse_args(argv)
     try:
@@ -53,7 +57,7 @@ def main(argv=None) -> int:
     print(f"size {h}x{w}, {n_frames} frames x {repeats} passes, warm-up {warmup}"
           + (" [smoke: numbers not meaningful]" if args.smoke else ""))
     t0 = time.perf_counter()
-    table = bench_table(size=(h, w), n_frames=n_frames, warmup=warmup, repeats=repeats)
+    table = bench_table(size=(h, w), n_frames=n_frames, warmup=warmup, repeats=repeats, engine=args.engine)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(table.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
     print(f"({time.perf_counter() - t0:.1f} s, load {machine_description()['load_1min']} at the end)")
@@ -65,7 +69,7 @@ def main(argv=None) -> int:
             print(f"target {algo} {variant}: {goal}: {'met' if ok else 'MISSED'} "
                   f"({row.fast_us:.0f} us, {row.speedup:.1f}x)")
     if args.csv:
-        table.to_csv(args.csv, index=False)
+        atomic_write(args.csv, lambda p: table.to_csv(p, index=False))
     if not table.exact.all():
         print("ERROR: the fast path differs from the reference on some frame", file=sys.stderr)
         return 1

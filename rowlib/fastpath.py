@@ -47,6 +47,20 @@ Histogram methods (sections 2.3.1, 2.3.2): the reference's calls
 When ``target_ab`` is None the tint changes per frame and no table can be
 precomputed: segmentation and filters are then the reference's calls (slow,
 but the same results); only the pattern method's scoring stays bit-packed.
+
+Two engines do the per-frame work after OpenCV has widened the pixels to RGBA
+(``engine=``):
+
+``"numba"`` (the default where numba is installed)
+    :mod:`rowlib._kernels`: one compiled pass per analysed row does the table
+    look-up (the table as bits, 2 MB), the median, the dilation, the packing
+    and the XOR popcount. The numpy passes below each touch the whole window
+    stack, and on a small frame those passes and the cost of each call set the
+    time, not the arithmetic.
+``"numpy"``
+    numpy and OpenCV calls only, as described above.
+
+Both give the reference's bits; the tests check both engines.
 """
 
 from __future__ import annotations
@@ -56,6 +70,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from . import _kernels
 from ._validate import check_rgb
 from .camera import Camera
 from .crop import Crop
@@ -63,13 +78,15 @@ from .guidance import Guidance
 from .measurement import NO_PATTERN, Measurement
 from .segmentation import DEFAULT_RADIUS_AB, segment_lab
 
-__all__ = ["FastGuidance", "segmentation_lut", "segment_lut", "LUT_SIZE"]
+__all__ = ["FastGuidance", "segmentation_lut", "segment_lut", "LUT_SIZE", "ENGINES"]
 
 #: Entries of the segmentation table: every 8-bit RGB colour.
 LUT_SIZE = 1 << 24
 #: An RGBA pixel read as one signed little-endian word: r | g << 8 | b << 16 | 255 << 24,
 #: which is its colour code minus 2**24 (a table index counted from the end).
 _INDEX = np.dtype("<i4")
+#: Per-frame engines of :class:`FastGuidance`, those available here.
+ENGINES = (("numba",) if _kernels.HAVE_NUMBA else ()) + ("numpy",)
 
 
 def _lut_key(target_ab, radius_ab):
@@ -130,6 +147,13 @@ def _cached_lut(a0, b0, ra, rb):
     return lut
 
 
+@lru_cache(maxsize=4)
+def _cached_bits(a0, b0, ra, rb):
+    bits = _kernels.bit_table(_cached_lut(a0, b0, ra, rb))
+    bits.setflags(write=False)
+    return bits
+
+
 def segment_lut(rgb, lut) -> np.ndarray:
     """Plant mask of an RGB image through a table of :func:`segmentation_lut`.
 
@@ -177,6 +201,9 @@ class FastGuidance:
         when omitted the reference's per-frame tint and segmentation are used.
     radius_ab : (float, float)
         Ellipse radii, CIE units.
+    engine : {"auto", "numba", "numpy"}
+        Per-frame engine (see the module's docstring); ``"auto"`` is the first
+        of :data:`ENGINES`. Both give the same measurements.
     **options
         Passed to the algorithm, as in :class:`~rowlib.guidance.Guidance`.
 
@@ -187,12 +214,16 @@ class FastGuidance:
         fast path gives exactly its measurements.
     lut : (2**24,) bool ndarray or None
         The segmentation table (None without ``target_ab``).
+    engine : str
+        The engine in use.
 
     Notes
     -----
     The per-frame buffers are allocated once, in the object: use one object
     per thread. Building one costs the reference's construction plus the table
-    (shared between objects with the same tint and radii).
+    (shared between objects with the same tint and radii); with numba, the
+    kernels are compiled (or loaded from numba's cache) then, not on the first
+    frame.
 
     Examples
     --------
@@ -202,15 +233,28 @@ class FastGuidance:
     """
 
     def __init__(self, camera: Camera, crop: Crop, *, method: str = "pattern", lines=20,
-                 undistort: bool = False, target_ab=None, radius_ab=DEFAULT_RADIUS_AB, **options):
+                 undistort: bool = False, target_ab=None, radius_ab=DEFAULT_RADIUS_AB, engine: str = "auto",
+                 **options):
+        if engine == "auto":
+            engine = ENGINES[0]
+        if engine not in ENGINES:
+            why = " (numba is not installed)" if engine == "numba" else ""
+            raise ValueError(f"engine must be 'auto' or one of {ENGINES}{why}, got engine={engine!r}")
+        self.engine = engine
+        self._fused = False          # numba engine, pattern method: the fused kernel (see _setup_pattern)
         self.reference = Guidance(camera, crop, method=method, lines=lines, undistort=undistort,
                                   target_ab=target_ab, radius_ab=radius_ab, **options)
         self.camera, self.crop, self.method = camera, crop, method
         self.target_ab, self.radius_ab = target_ab, radius_ab
         self.lut = None if target_ab is None else segmentation_lut(target_ab, radius_ab)
+        self._bits = (None if self.lut is None or engine != "numba"
+                      else _cached_bits(*_lut_key(target_ab, radius_ab)))
         h, w = camera.size
         self._rgba = np.empty((h, w, 4), np.uint8)
         self._index = self._rgba.view(_INDEX)[..., 0]          # (H, W): colour code - 2**24
+        self._words = self._rgba.view(np.uint32).reshape(-1)    # the same pixels as RGBA words
+        if self._bits is not None:                              # compile (or load) the kernel now
+            _kernels.segment_words(self._words[:1], self._bits, np.empty(1, np.uint8))
         if method == "pattern":
             self._setup_pattern()
 
@@ -261,6 +305,16 @@ class FastGuidance:
         self._mask64 = self._mask_bytes.view(np.uint64)
         self._xor = np.empty_like(self._templates64)
         self._count = np.empty(self._templates64.shape, np.uint8)
+        self._fused = self._bits is not None and not self._filter_full
+        if self._fused:
+            # numba engine: the kernel's own bit order, and its outputs
+            self._kernel_templates = _kernels.pack_templates(pm.templates)
+            self._kernel_k = max(pm.median, 1)             # 1: no median
+            self._kernel_d = dk                            # 1: no dilation
+            self._kernel_rows = np.empty((n_rows, w), np.uint8)
+            self._kernel_xor = np.empty(n_off, np.int64)
+            self._win_words = self._win_rgba.view(np.uint32).reshape(n_rows, n_win, w)
+            self._kernel(self._win_words)                  # compile (or load) the kernel now
 
     # ------------------------------------------------------------------ per frame
     def segment(self, rgb) -> np.ndarray:
@@ -268,7 +322,7 @@ class FastGuidance:
         self._check(rgb)
         if self.lut is None:
             return self.reference.segment(rgb)
-        return np.take(self.lut, self._load(rgb), mode="wrap")
+        return self._segment_fast(rgb)
 
     def analysed(self, rgb) -> np.ndarray:
         """The analysed rows of the pattern method, equal to ``reference.algorithm.analysed(mask)``.
@@ -290,7 +344,12 @@ class FastGuidance:
         if self.method != "pattern":
             if self.lut is None:
                 return self.reference.measure(rgb)
-            return self.reference.algorithm.measure(self.segment(rgb))
+            return self.reference.algorithm.measure(self._segment_fast(rgb))
+        if self._fused:
+            n_on = self._kernel(self._windows(rgb))
+            if n_on == 0 or n_on == self._n_bits:
+                return NO_PATTERN
+            return self.reference.algorithm._from_scores(self._n_bits - self._kernel_xor)
         if self.lut is not None:
             return self._score(self._analysed_fast(rgb))
         try:
@@ -306,6 +365,10 @@ class FastGuidance:
         -------
         scores : (n_offsets,) int64 ndarray
         """
+        if self._fused:
+            self._check(rgb)
+            self._kernel(self._windows(rgb))
+            return self._n_bits - self._kernel_xor
         self._pack(self.analysed(rgb))
         return self._scores_packed()
 
@@ -321,10 +384,17 @@ class FastGuidance:
                      cv2.COLOR_RGB2RGBA, dst=self._rgba)
         return self._index
 
-    def _analysed_fast(self, rgb):
-        if self._filter_full:
-            mask = np.take(self.lut, self._load(rgb), mode="wrap")
-            return self.reference.algorithm.analysed(mask)
+    def _segment_fast(self, rgb):
+        """The whole frame's mask through the table (``self.lut`` is set)."""
+        index = self._load(rgb)
+        if self._bits is None:
+            return np.take(self.lut, index, mode="wrap")  # mode="wrap": code - 2**24 -> code
+        mask = np.empty(index.shape, np.bool_)
+        _kernels.segment_words(self._words, self._bits, mask.view(np.uint8).reshape(-1))
+        return mask
+
+    def _windows(self, rgb):
+        """Widen the analysed rows' windows to RGBA in ``self._win_rgba``; return it."""
         n_rows, n_win, w = self._seg.shape
         if self._rgb_view is not None and rgb.flags.c_contiguous:
             offset, strides = self._rgb_view
@@ -332,6 +402,20 @@ class FastGuidance:
         else:
             src = np.take(rgb, self._window_rows.ravel(), axis=0, out=self._gathered).reshape(n_rows, n_win * w, 3)
         cv2.cvtColor(src, cv2.COLOR_RGB2RGBA, dst=self._win_rgba)
+        return self._win_words if self._fused else self._win_rgba
+
+    def _kernel(self, words):
+        """numba engine: analysed rows and XOR counts of the windows; the number of 1s."""
+        return _kernels.window_scores(words, self._bits, self._kernel_k, self._kernel_d,
+                                      self._kernel_templates, self._kernel_rows, self._kernel_xor)
+
+    def _analysed_fast(self, rgb):
+        if self._filter_full:
+            return self.reference.algorithm.analysed(self._segment_fast(rgb))
+        self._windows(rgb)
+        if self._fused:
+            self._kernel(self._win_words)
+            return self._kernel_rows.astype(np.bool_)
         # mode="wrap" maps the negative indices (code - 2**24) to the codes
         seg = np.take(self.lut, self._win_index.reshape(self._seg.shape), out=self._seg, mode="wrap")
         if self._p == 0:

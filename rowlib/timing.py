@@ -317,8 +317,9 @@ def timing_frames(camera: Camera, crop: Crop, *, n_frames: int = 8, weed_cover: 
     return frames, twin.crop_tint()
 
 
-def _timed_pair(variant, camera, crop, frames, target_ab, warmup, repeats, radius_ab):
-    fast = FastGuidance(camera, crop, target_ab=target_ab, radius_ab=radius_ab, **VARIANT_GUIDANCE[variant])
+def _timed_pair(variant, camera, crop, frames, target_ab, warmup, repeats, radius_ab, engine="auto"):
+    fast = FastGuidance(camera, crop, target_ab=target_ab, radius_ab=radius_ab, engine=engine,
+                        **VARIANT_GUIDANCE[variant])
     exact = all(fast.measure(f) == fast.reference.measure(f) for f in frames)
     t_fast, t_ref = compare_per_frame(fast.measure, fast.reference.measure, frames,
                                       warmup=warmup, repeats=repeats)
@@ -378,13 +379,16 @@ def timing_table(sizes=((240, 320), (480, 640), (600, 800)), *, crop: Crop | Non
 
 
 def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VARIANTS, n_frames: int = 16,
-                warmup: int = 10, repeats: int = 10, seed: int = 0, radius_ab=WIDE_RADIUS_AB) -> pd.DataFrame:
+                warmup: int = 10, repeats: int = 10, seed: int = 0, radius_ab=WIDE_RADIUS_AB,
+                engine: str = "auto") -> pd.DataFrame:
     """The ``make bench`` table: microseconds per frame of the whole pipeline, fast and reference.
+
+    ``engine`` is the fast path's per-frame engine (:data:`rowlib.fastpath.ENGINES`).
 
     Returns
     -------
     table : DataFrame
-        One row per variant: ``algorithm``, ``variant``, ``fast_us`` and
+        One row per variant: ``algorithm``, ``variant``, ``engine``, ``fast_us`` and
         ``reference_us`` (medians), ``fast_q25_us``, ``fast_q75_us``,
         ``speedup`` (reference median / fast median, measured in the same
         run, alternating passes), ``exact`` and ``n``.
@@ -394,9 +398,10 @@ def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VAR
     frames, target_ab = timing_frames(camera, crop, n_frames=n_frames, seed=seed)
     rows = []
     for variant in variants:
-        _, exact, t_fast, t_ref = _timed_pair(tuple(variant), camera, crop, frames, target_ab,
-                                              warmup, repeats, radius_ab)
-        rows.append(dict(algorithm=variant[0], variant=variant[1], fast_us=t_fast.median_s * 1e6,
+        fast, exact, t_fast, t_ref = _timed_pair(tuple(variant), camera, crop, frames, target_ab,
+                                                 warmup, repeats, radius_ab, engine)
+        rows.append(dict(algorithm=variant[0], variant=variant[1], engine=fast.engine,
+                         fast_us=t_fast.median_s * 1e6,
                          fast_q25_us=t_fast.q25_s * 1e6, fast_q75_us=t_fast.q75_s * 1e6,
                          reference_us=t_ref.median_s * 1e6, speedup=t_ref.median_s / t_fast.median_s,
                          exact=exact, n=t_fast.n))

@@ -5,7 +5,7 @@ import pytest
 
 from rowlib import Camera, Crop, FieldTwin, segment_lab
 from rowlib.experiments import VARIANTS
-from rowlib.fastpath import LUT_SIZE, FastGuidance, segment_lut, segmentation_lut
+from rowlib.fastpath import ENGINES, LUT_SIZE, FastGuidance, segment_lut, segmentation_lut
 from rowlib.guidance import Guidance
 from rowlib.measurement import NO_PATTERN
 from rowlib.segmentation import WIDE_RADIUS_AB
@@ -30,6 +30,12 @@ def field_sets(cam):
         ("soybean", 0.20, 0.60): _twin_frames(cam, "soybean", 0.20, 0.60, offsets, 2, seed=3),
         ("soybean", 0.40, 0.05): _twin_frames(cam, "soybean", 0.40, 0.05, offsets, 2, seed=4),
     }
+
+
+@pytest.fixture(params=ENGINES)
+def engine(request):
+    """Each per-frame engine installed here (numba where it is, numpy always)."""
+    return request.param
 
 
 def test_variant_table_covers_the_papers_rows():
@@ -74,11 +80,12 @@ def test_lut_rejects_bad_parameters():
 
 # ---------------------------------------------------------------------- measurements
 @pytest.mark.parametrize("variant", list(VARIANT_KWARGS), ids=lambda v: f"{v[0]}-{v[1]}")
-def test_fast_measure_equals_reference_for_every_variant(cam, field_sets, variant):
+def test_fast_measure_equals_reference_for_every_variant(cam, field_sets, variant, engine):
     kwargs = VARIANT_KWARGS[variant]
     n_checked = 0
     for (crop_name, _, _), (tint, frames) in field_sets.items():
-        fast = FastGuidance(cam, Crop.by_name(crop_name), target_ab=tint, radius_ab=WIDE_RADIUS_AB, **kwargs)
+        fast = FastGuidance(cam, Crop.by_name(crop_name), target_ab=tint, radius_ab=WIDE_RADIUS_AB, engine=engine,
+                           **kwargs)
         ref = Guidance(cam, Crop.by_name(crop_name), target_ab=tint, radius_ab=WIDE_RADIUS_AB, **kwargs)
         for rgb in frames:
             assert fast.measure(rgb) == ref.measure(rgb)     # exact: same floats
@@ -88,10 +95,10 @@ def test_fast_measure_equals_reference_for_every_variant(cam, field_sets, varian
 
 @pytest.mark.parametrize("size", [(480, 640), (600, 800)])
 @pytest.mark.parametrize("lines", [None, 20, 10])
-def test_fast_pattern_equals_reference_at_larger_sizes(size, lines):
+def test_fast_pattern_equals_reference_at_larger_sizes(size, lines, engine):
     cam = Camera.paper().resized(size)
     tint, frames = _twin_frames(cam, "maize", 0.2, 0.05, (-0.1, 0.06), 1, seed=5)
-    fast = FastGuidance(cam, Crop.maize(), lines=lines, target_ab=tint, radius_ab=WIDE_RADIUS_AB)
+    fast = FastGuidance(cam, Crop.maize(), lines=lines, target_ab=tint, radius_ab=WIDE_RADIUS_AB, engine=engine)
     for rgb in frames:
         assert fast.measure(rgb) == fast.reference.measure(rgb)
 
@@ -100,10 +107,11 @@ def test_fast_pattern_equals_reference_at_larger_sizes(size, lines):
     (20, 5, 0), (20, 0, 3), (13, 3, 2), (20, 7, 1), (7, 9, 4), (1, 7, 3), (35, 7, 3), (20, 0, 0), (None, 7, 3),
     (240, None, None), (24, 17, 3),
 ])
-def test_analysed_rows_and_scores_equal_reference_for_filter_options(cam, field_sets, lines, median, dilate):
+def test_analysed_rows_and_scores_equal_reference_for_filter_options(cam, field_sets, lines, median, dilate, engine):
     tint, frames = field_sets[("maize", 0.60, 0.05)]
     opts = {} if median is None else dict(median=median, dilate=dilate)
-    fast = FastGuidance(cam, Crop.maize(), lines=lines, target_ab=tint, radius_ab=WIDE_RADIUS_AB, **opts)
+    fast = FastGuidance(cam, Crop.maize(), lines=lines, target_ab=tint, radius_ab=WIDE_RADIUS_AB, engine=engine,
+                        **opts)
     pm = fast.reference.algorithm
     for rgb in frames[:4]:
         mask = fast.reference.segment(rgb)
@@ -112,26 +120,27 @@ def test_analysed_rows_and_scores_equal_reference_for_filter_options(cam, field_
         assert fast.measure(rgb) == fast.reference.measure(rgb)
 
 
-def test_segment_equals_reference(cam, field_sets):
+def test_segment_equals_reference(cam, field_sets, engine):
     tint, frames = field_sets[("soybean", 0.40, 0.05)]
     for method in ("pattern", "single"):
-        fast = FastGuidance(cam, Crop.soybean(), method=method, lines=None, target_ab=tint, radius_ab=WIDE_RADIUS_AB)
+        fast = FastGuidance(cam, Crop.soybean(), method=method, lines=None, target_ab=tint, radius_ab=WIDE_RADIUS_AB,
+                            engine=engine)
         assert np.array_equal(fast.segment(frames[0]), fast.reference.segment(frames[0]))
 
 
-def test_empty_and_full_masks_give_no_pattern(cam):
+def test_empty_and_full_masks_give_no_pattern(cam, engine):
     plant = np.zeros((240, 320, 3), np.uint8)
     plant[:] = (40, 160, 40)
     target = (-50.0, 45.0)
     for kwargs in VARIANT_KWARGS.values():
-        fast = FastGuidance(cam, Crop.maize(), target_ab=target, radius_ab=(15.0, 40.0), **kwargs)
+        fast = FastGuidance(cam, Crop.maize(), target_ab=target, radius_ab=(15.0, 40.0), engine=engine, **kwargs)
         for rgb in (np.zeros((240, 320, 3), np.uint8), plant):
             assert fast.measure(rgb) == fast.reference.measure(rgb) == NO_PATTERN
 
 
-def test_non_contiguous_frame_gives_the_same_measurement(cam, field_sets):
+def test_non_contiguous_frame_gives_the_same_measurement(cam, field_sets, engine):
     tint, frames = field_sets[("maize", 0.05, 0.05)]
-    fast = FastGuidance(cam, Crop.maize(), lines=20, target_ab=tint, radius_ab=WIDE_RADIUS_AB)
+    fast = FastGuidance(cam, Crop.maize(), lines=20, target_ab=tint, radius_ab=WIDE_RADIUS_AB, engine=engine)
     rgb = frames[3]
     wide = np.zeros((240, 330, 3), np.uint8)
     wide[:, 5:325] = rgb
@@ -160,3 +169,32 @@ def test_rejects_bad_frames_and_options(cam):
     with pytest.raises(ValueError, match="pattern method"):
         FastGuidance(cam, Crop.maize(), method="single", target_ab=(-40.0, 40.0)).analysed(
             np.zeros((240, 320, 3), np.uint8))
+
+
+@pytest.mark.parametrize("size", [(30, 5), (41, 9), (60, 67)])
+@pytest.mark.parametrize("lines, median, dilate", [(6, 7, 3), (5, 5, 2), (None, 0, 0), (7, 0, 3)])
+def test_narrow_frames_and_edge_columns_equal_reference(size, lines, median, dilate, engine):
+    # frames narrower than the filters and widths that are not a multiple of 64 bits:
+    # every column is an edge column and the packed rows end inside a word
+    cam = Camera.paper().resized(size)
+    rng = np.random.default_rng(size[1])
+    target = (-30.0, 35.0)
+    plant = rng.random(size) < 0.4
+    rgb = np.where(plant[..., None], np.array([40, 160, 40], np.uint8), np.array([120, 90, 60], np.uint8))
+    rgb = (rgb + rng.integers(0, 12, rgb.shape)).astype(np.uint8)
+    fast = FastGuidance(cam, Crop.maize(), lines=lines, median=median, dilate=dilate, target_ab=target,
+                        radius_ab=WIDE_RADIUS_AB, engine=engine)
+    pm = fast.reference.algorithm
+    mask = fast.reference.segment(rgb)
+    assert 0 < mask.sum() < mask.size
+    assert np.array_equal(fast.analysed(rgb), pm.analysed(mask))
+    assert np.array_equal(fast.scores(rgb), pm.scores_reference(mask))
+    assert fast.measure(rgb) == fast.reference.measure(rgb)
+
+
+def test_engine_choice_is_checked(cam):
+    fast = FastGuidance(cam, Crop.maize(), target_ab=(-40.0, 40.0))
+    assert fast.engine == ENGINES[0]
+    assert FastGuidance(cam, Crop.maize(), target_ab=(-40.0, 40.0), engine="numpy").engine == "numpy"
+    with pytest.raises(ValueError, match="engine must be"):
+        FastGuidance(cam, Crop.maize(), target_ab=(-40.0, 40.0), engine="cuda")

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from rowlib import Camera, Crop
+from rowlib.fastpath import ENGINES
 from rowlib.paper import ALGORITHM_ORDER
 from rowlib.timing import (
     OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, flop_per_frame, machine_description,
@@ -91,6 +92,10 @@ def test_timing_table_shape_and_exactness():
 
 def test_bench_table_columns():
     table = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0, repeats=1)
-    assert list(table.columns) == ["algorithm", "variant", "fast_us", "fast_q25_us", "fast_q75_us",
+    assert list(table.columns) == ["algorithm", "variant", "engine", "fast_us", "fast_q25_us", "fast_q75_us",
                                    "reference_us", "speedup", "exact", "n"]
     assert table.exact.all() and table.speedup.iloc[0] > 0
+    assert table.engine.iloc[0] == ENGINES[0]
+    numpy_engine = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0,
+                               repeats=1, engine="numpy")
+    assert numpy_engine.engine.iloc[0] == "numpy" and numpy_engine.exact.all()

@@ -1,0 +1,195 @@
+"""Compiled per-frame kernels of the fast path (section 3.4), by numba when it is installed.
+
+:mod:`rowlib.fastpath` runs the pattern method's per-frame work with numpy and
+OpenCV calls, each of which reads and writes the whole window stack once. On
+a small frame (240 x 320, 20 lines: 57,600 window pixels) those passes and the
+cost of each call, not the arithmetic, set the time. The kernels here do the
+same integer arithmetic in one pass per analysed row, compiled by numba:
+
+* :func:`segment_words`: the segmentation table look-up of RGBA words;
+* :func:`window_scores`: for each analysed row, the table look-up of its
+  window, the binary k x k median (a window sum and a threshold), the d x d
+  dilation, the packing into 64-bit words and the XOR popcount against every
+  template (section 2.3.4).
+
+They take the table as bits (:func:`bit_table`, 2 MB, which stays in a core's
+cache where the 16 MB byte table does not). Everything is integer arithmetic,
+so the results are the reference's bit for bit; the tests check that on twin
+frames for every variant and filter option.
+
+``HAVE_NUMBA`` is False when numba cannot be imported; the fast path then keeps
+its numpy engine. Compiled code is cached next to this file (``cache=True``),
+so only the first run on a machine pays the compilation (a few seconds).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # numba is optional: the numpy engine of rowlib.fastpath needs none of this
+    from numba import njit, uint64
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    HAVE_NUMBA = False
+
+__all__ = ["HAVE_NUMBA", "bit_table", "pack_templates", "segment_words", "window_scores"]
+
+
+def bit_table(lut: np.ndarray) -> np.ndarray:
+    """The bool segmentation table as bits: code ``c`` is bit ``c & 7`` of byte ``c >> 3``."""
+    return np.packbits(lut, bitorder="little")
+
+
+def pack_templates(templates: np.ndarray) -> np.ndarray:
+    """Templates ``(n, rows, W)`` bool as 64-bit words: pixel ``j`` is bit ``j & 63`` of word ``j >> 6``."""
+    n = templates.shape[0]
+    flat = templates.reshape(n, -1)
+    n_words = -(-flat.shape[1] // 64)
+    bits = np.zeros((n, n_words * 64), bool)
+    bits[:, :flat.shape[1]] = flat
+    return np.ascontiguousarray(np.packbits(bits, axis=1, bitorder="little").view("<u8"))
+
+
+if HAVE_NUMBA:
+    _JIT = dict(nogil=True, cache=True, boundscheck=False)
+
+    @njit(inline="always", **_JIT)
+    def _popcount(x):
+        # the classic SWAR count; LLVM turns it into the popcnt instruction where there is one
+        x = x - ((x >> uint64(1)) & uint64(0x5555555555555555))
+        x = (x & uint64(0x3333333333333333)) + ((x >> uint64(2)) & uint64(0x3333333333333333))
+        x = (x + (x >> uint64(4))) & uint64(0x0F0F0F0F0F0F0F0F)
+        return (x * uint64(0x0101010101010101)) >> uint64(56)
+
+    @njit(inline="always", **_JIT)
+    def _bit(bits, word):
+        code = word & 0xFFFFFF              # r | g << 8 | b << 16 of an RGBA word
+        return (bits[code >> 3] >> (code & 7)) & 1
+
+    @njit(**_JIT)
+    def segment_words(words, bits, out):
+        """``out[j] = table bit of words[j]`` (1-D uint32 words in, 1-D uint8 0/1 out)."""
+        for j in range(words.shape[0]):
+            out[j] = _bit(bits, words[j])
+        return out
+
+    @njit(inline="always", **_JIT)
+    def _edges(w, r):
+        """The columns within ``r`` of either edge of a row ``w`` wide (repeats are harmless)."""
+        e = np.empty(2 * r, np.int64)
+        for x in range(r):
+            e[x] = min(x, w - 1)
+            e[r + x] = max(w - 1 - x, 0)
+        return e
+
+    @njit(**_JIT)
+    def window_scores(words, bits, k, d, templates, rows_out, xor_out):
+        """Analysed rows and XOR counts of one frame's window stack.
+
+        ``words`` is ``(n_rows, n_win, W)`` uint32, ``n_win >= k + d - 1``: the
+        RGBA words of each analysed row's window (rows ``v - p .. v + p``,
+        ``p = k // 2 + d // 2``, replicated at the frame border as the
+        reference replicates them). Row ``i`` of ``rows_out`` (C-contiguous
+        uint8 0/1) becomes the k x k median (a 0/1 median is 1 when at least
+        ``(k*k + 1) // 2`` of the window is 1; columns replicated at the left
+        and right edges, as ``cv2.medianBlur`` does) followed by the d x d
+        dilation (columns replicated, as the reference's ``cv2.dilate``,
+        anchored at ``d // 2``) at the window's centre; ``k = 1`` and ``d = 1``
+        switch either off. ``xor_out[t]`` becomes the number of analysed pixels
+        where template ``t`` (packed by :func:`pack_templates`) differs.
+        Returns the number of 1s in the rows.
+        """
+        n_rows, n_win, w = words.shape
+        n = n_rows * w
+        out = rows_out.reshape(n)
+        if k == 1 and d == 1:
+            for i in range(n_rows):
+                win, base = words[i, 0], i * w
+                for x in range(w):
+                    out[base + x] = _bit(bits, win[x])
+        else:
+            _filter(words, bits, k, d, out)
+        return _score(out, templates, xor_out)
+
+    @njit(**_JIT)
+    def _filter(words, bits, k, d, out):
+        # Every pass runs over all analysed rows at once (one long loop vectorises, many short
+        # ones do not); the few columns whose k x k or d x d neighbourhood crosses a row's edge
+        # are then redone with the edge column replicated.
+        n_rows, n_win, w = words.shape
+        n = n_rows * w
+        kk, dd = k // 2, d // 2
+        majority = (k * k + 1) // 2
+        seg = np.empty((k + d - 1, n), np.uint8)   # window row r of every analysed row, side by side
+        for i in range(n_rows):
+            for r in range(k + d - 1):
+                win, dst = words[i, r], seg[r, i * w:(i + 1) * w]
+                for x in range(w):
+                    dst[x] = _bit(bits, win[x])
+        pad = np.empty(n + k - 1, np.uint16)       # vertical k-sums, kk slack on either side
+        col = pad[kk:kk + n]
+        box = np.empty(n, np.uint16)               # k x k sums (k <= 255 fits)
+        on_pad = np.zeros(n + d - 1, np.uint8)     # OR of the d median rows, dd slack on the left
+        on = on_pad[dd:dd + n]
+        col[:] = seg[0]
+        for r in range(1, k):
+            row = seg[r]
+            for m in range(n):
+                col[m] += row[m]
+        k_edges, d_edges = _edges(w, kk), _edges(w, max(dd, d - 1 - dd))
+        for j in range(d):                         # median rows p - dd .. p + dd of the windows
+            if j > 0:
+                add, sub = seg[j + k - 1], seg[j - 1]
+                for m in range(n):
+                    col[m] = col[m] + add[m] - sub[m]
+            box[:] = pad[:n]
+            for t in range(1, k):
+                for m in range(n):
+                    box[m] += pad[m + t]
+            for i in range(n_rows):
+                base = i * w
+                for x in k_edges:
+                    s = 0
+                    for t in range(-kk, kk + 1):
+                        s += col[base + min(max(x + t, 0), w - 1)]
+                    box[base + x] = s
+            for m in range(n):
+                on[m] |= np.uint8(box[m] >= majority)
+        out[:] = on_pad[:n]
+        for t in range(1, d):
+            for m in range(n):
+                out[m] |= on_pad[m + t]
+        if d > 1:
+            for i in range(n_rows):
+                base = i * w
+                for x in d_edges:
+                    v = np.uint8(0)
+                    for t in range(-dd, d - dd):
+                        v |= on[base + min(max(x + t, 0), w - 1)]
+                    out[base + x] = v
+
+    @njit(**_JIT)
+    def _score(flat, templates, xor_out):
+        # pack: pixel j of the rows is bit j & 63 of word j >> 6
+        n_bits = flat.shape[0]
+        n_words = templates.shape[1]
+        packed = np.zeros(n_words, np.uint64)
+        n_on = 0
+        for j in range(n_bits):
+            n_on += flat[j]
+        for j in range(n_bits // 64):
+            acc = uint64(0)
+            for b in range(64):
+                acc |= uint64(flat[64 * j + b]) << uint64(b)
+            packed[j] = acc
+        if n_bits % 64:
+            acc = uint64(0)
+            for b in range(n_bits % 64):
+                acc |= uint64(flat[64 * (n_bits // 64) + b]) << uint64(b)
+            packed[n_bits // 64] = acc
+        for t in range(templates.shape[0]):
+            count = uint64(0)
+            for j in range(n_words):
+                count += _popcount(templates[t, j] ^ packed[j])
+            xor_out[t] = count
+        return n_on
