@@ -11,7 +11,7 @@ NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
 
 .DEFAULT_GOAL := help
-.PHONY: help env plants figures test check bench clean
+.PHONY: help env plants figures test check whatif bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-zA-Z_-]*:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 12
@@ -46,6 +46,9 @@ bench: $(STAMP)  ## time the fast path against the reference in one run (CI smok
 
 check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
 	$(PY) -m rowlib.check
+
+whatif: $(STAMP)  ## the reduced check with the rows' yaw about other points: results/tables/beyond_yaw_pivot.csv
+	$(PY) -m rowlib.sensitivity
 
 clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache

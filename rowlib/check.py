@@ -80,10 +80,15 @@ def tolerance(metric: str, paper_value: float) -> float:
     raise ValueError(f"no tolerance for metric {metric!r}")
 
 
-def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, crops=("maize", "soybean")):
-    """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set)."""
+def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, crops=("maize", "soybean"),
+                 yaw_pivot_m=None):
+    """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set).
+
+    ``yaw_pivot_m`` is the twin's (:class:`~rowlib.twin.FieldTwin`); None keeps its default.
+    """
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
-    return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed)
+    return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed,
+                  yaw_pivot_m=yaw_pivot_m)
             for crop in crops for cond in conditions]
 
 
@@ -96,9 +101,10 @@ def summarize_tables(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def reproduce_summary(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, executor=None,
-                      workers=None, progress=True, crops=("maize", "soybean")) -> pd.DataFrame:
+                      workers=None, progress=True, crops=("maize", "soybean"), yaw_pivot_m=None) -> pd.DataFrame:
     """Run the sweeps of Tables 1-8 and summarise them (index crop, condition, algorithm, variant)."""
-    rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, crops=crops),
+    rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, crops=crops,
+                                   yaw_pivot_m=yaw_pivot_m),
                       executor=executor, workers=workers, progress=progress)
     return summarize_tables(rows)
 
@@ -212,10 +218,13 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     parser.add_argument("--out", default=str(RESULTS_DIR / "check"), help="folder of report.csv")
+    parser.add_argument("--yaw-pivot-m", type=float, default=None,
+                        help="ground distance of the rows' yaw pivot, metres (a what-if: the paper does not say; "
+                             "default: the ground point at the image centre)")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
-                                workers=args.workers, progress=sys.stderr.isatty())
+                                workers=args.workers, progress=sys.stderr.isatty(), yaw_pivot_m=args.yaw_pivot_m)
     report, verdict = check_report(summary)
     save_table(report, "report", folder=args.out, index=False)
     save_table(summary, "summary", folder=args.out)

@@ -163,6 +163,7 @@ class Sweep:
     vp_noise_deg: float = 5.0
     radius_ab: tuple = WIDE_RADIUS_AB
     plants: str = "flat"
+    yaw_pivot_m: float | None = None    # None: the twin's default (the image centre's ground point)
 
     def __post_init__(self):
         if self.condition not in CONDITIONS:
@@ -206,7 +207,8 @@ def _setup(sweep: Sweep):
     crop = Crop.by_name(sweep.crop)
     cond = CONDITIONS[sweep.condition]
     twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,
-                     vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed)
+                     vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed,
+                     yaw_pivot_m=sweep.yaw_pivot_m)
     row_width_m = twin.row_width_m() if sweep.plants == "flat" else None
     algorithms = [(v, make_algorithm(v, camera, crop, sweep.plants, row_width_m)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms

@@ -5,17 +5,30 @@ of the vanishing point", section 2.4) about the ground point at the image
 centre, where the offset is defined. A method that in effect reads the rows at
 a ground distance ``Y_eff`` then adds ``tan(yaw) * (Y_eff - Y_pivot)`` to the
 offset, a term that is a large part of the precision of Tables 1-4.
+
+:func:`yaw_pivot_whatif` asks the converse question: how would the reproduction
+check (:mod:`rowlib.check`) come out if the paper's rows had yawed about
+another point? ``python -m rowlib.sensitivity`` (``make whatif``) writes its
+table to ``results/tables/beyond_yaw_pivot.csv``. It is a what-if, never the
+reproduction: the pivot stays the twin's documented default everywhere else.
 """
 
 from __future__ import annotations
 
+import argparse
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
+from .camera import Camera
 from .experiments import VARIANTS, Sweep, _setup
+from .results import TABLES_DIR, save_table
 from .segmentation import segment_lab
 
-__all__ = ["yaw_sensitivity"]
+__all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots"]
 
 
 def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40, seed: int = 0,
@@ -55,3 +68,82 @@ def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40,
         rows.append(dict(algorithm=variant.algorithm, variant=variant.variant, slope_m=float(slope),
                          sd_mm=float(1e3 * e.std()), sd_without_yaw_mm=float(1e3 * (e - slope * t - icpt).std())))
     return pd.DataFrame(rows).set_index(["algorithm", "variant"])
+
+
+def whatif_pivots(camera: Camera | None = None) -> dict:
+    """Candidate yaw pivots, label -> ground distance Y in metres (None: the twin's default).
+
+    The camera's foot (a yaw of the camera about its own vertical axis), the
+    nearest and farthest ground points on the image's centre column, the
+    image centre (the twin's default) and 0.2 m beyond it (about where the
+    pattern method reads the rows, :func:`yaw_sensitivity`).
+    """
+    cam = Camera.paper() if camera is None else camera
+    h = cam.size[0]
+    y_of = {name: float(cam.image_to_ground(cam.cx, v, distorted=False)[1])
+            for name, v in (("bottom", h - 1), ("centre", cam.cy), ("top", 0))}
+    return {"camera foot": 0.0, "image bottom": y_of["bottom"], "image centre (default)": None,
+            "0.2 m beyond the centre": y_of["centre"] + 0.2, "image top": y_of["top"]}
+
+
+def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                     workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with the rows yawed about other points (beyond the paper).
+
+    Runs the reduced experiment of ``make check`` once per pivot and compares
+    it with the paper as :func:`rowlib.check.check_report` does.
+
+    Parameters
+    ----------
+    pivots : dict, optional
+        Label -> ``yaw_pivot_m`` (None: the twin's default); :func:`whatif_pivots`
+        by default.
+
+    Returns
+    -------
+    table : DataFrame
+        One row per pivot: ``pivot``, ``yaw_pivot_m`` (the distance used),
+        ``within_tolerance`` (fraction of the counted cells), ``table_N`` for
+        each counted table, one boolean column per claim, and ``passed``.
+    """
+    from .check import check_report, reproduce_summary   # check builds on the experiments, as this module
+
+    pivots = whatif_pivots() if pivots is None else dict(pivots)
+    if not pivots:
+        raise ValueError("pivots must name at least one pivot")
+    centre_y = float(whatif_pivots()["0.2 m beyond the centre"]) - 0.2
+    rows = []
+    for label, pivot in pivots.items():
+        summary = reproduce_summary(per_offset=per_offset, step_m=step_m, seed=seed, workers=workers,
+                                    progress=progress, yaw_pivot_m=pivot)
+        report, verdict = check_report(summary)
+        claims = report[report["table"] == "claim"]
+        row = dict(pivot=label, yaw_pivot_m=centre_y if pivot is None else float(pivot),
+                   within_tolerance=verdict["fraction_within_tolerance"])
+        row |= {f"table_{int(t)}": frac for t, frac in sorted(verdict["per_table"].items(), key=lambda kv: int(kv[0]))}
+        row |= {name: bool(ok) for name, ok in zip(claims["algorithm"], claims["ok"])}
+        row["passed"] = verdict["passed"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
+                                     description="The reproduction check with the rows' yaw about other points.")
+    parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (as make check)")
+    parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (as make check)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--out", default=str(TABLES_DIR / "beyond_yaw_pivot.csv"), help="CSV to write")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    table = yaw_pivot_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                             progress=sys.stderr.isatty())
+    out = save_table(table, Path(args.out).stem, folder=Path(args.out).parent, index=False)
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -147,6 +147,11 @@ class FieldTwin:
     vp_noise_deg : float
         The rows' direction (and so the vanishing point) is rotated by a yaw
         drawn uniformly in ``[-vp_noise_deg, vp_noise_deg]``, >= 0.
+    yaw_pivot_m : float, optional
+        Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of the
+        point the rows yaw about, where the offset is defined. The paper does
+        not say; by default (None) the ground point at the image centre.
+        :mod:`rowlib.sensitivity` measures how the reproduction depends on it.
     shading : bool
         Add partial shadows and light flare.
     distorted : bool
@@ -172,7 +177,8 @@ class FieldTwin:
     """
 
     def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
-                 vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None):
+                 vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None,
+                 yaw_pivot_m=None):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -186,6 +192,11 @@ class FieldTwin:
         if not 0.0 <= vp < 45.0:
             raise ValueError(f"vp_noise_deg must be in [0, 45), got vp_noise_deg={vp!r}")
         self.vp_noise_deg = vp
+        if yaw_pivot_m is not None:
+            yaw_pivot_m = check_finite(yaw_pivot_m, "yaw_pivot_m")
+            if yaw_pivot_m < 0:
+                raise ValueError(f"yaw_pivot_m must be >= 0 (ahead of the camera), got yaw_pivot_m={yaw_pivot_m!r}")
+        self.yaw_pivot_m = yaw_pivot_m
         self.shading = bool(shading)
         self.distorted = bool(distorted)
         if plants not in PLANT_MODELS:
@@ -203,7 +214,8 @@ class FieldTwin:
     def __repr__(self):
         return (f"FieldTwin({self.crop.name}, weed_cover={self.weed_cover}, missing={self.missing}, "
                 f"double={self.double}, vp_noise_deg={self.vp_noise_deg}, shading={self.shading}, "
-                f"distorted={self.distorted}, plants={self.plants!r}, seed={self.seed})")
+                f"distorted={self.distorted}, plants={self.plants!r}, seed={self.seed}"
+                + ("" if self.yaw_pivot_m is None else f", yaw_pivot_m={self.yaw_pivot_m}") + ")")
 
     # ------------------------------------------------------------------ geometry set-up
     def _setup_canvas(self):
@@ -226,7 +238,8 @@ class FieldTwin:
         X, Y = cam.image_to_ground(uu, vv, distorted=False)
         self._ground_X = X.astype(np.float32)
         self._ground_Y = Y.astype(np.float32)
-        _, self._pivot_y = (float(a) for a in cam.image_to_ground(cam.cx, cam.cy, distorted=False))
+        _, centre_y = (float(a) for a in cam.image_to_ground(cam.cx, cam.cy, distorted=False))
+        self._pivot_y = centre_y if self.yaw_pivot_m is None else self.yaw_pivot_m
         valid = np.isfinite(Y)
         self._y_far = float(np.nanmax(np.where(valid, Y, np.nan)))
         self._y_near = float(np.nanmin(np.where(valid, Y, np.nan)))
@@ -312,7 +325,7 @@ class FieldTwin:
         """This twin with some parameters changed (for its calibration frames)."""
         params = dict(weed_cover=self.weed_cover, missing=self.missing, double=self.double,
                       vp_noise_deg=self.vp_noise_deg, shading=self.shading, distorted=self.distorted,
-                      plants=self.plants, seed=self.seed, plants_dir=self.plants_dir)
+                      plants=self.plants, seed=self.seed, plants_dir=self.plants_dir, yaw_pivot_m=self.yaw_pivot_m)
         return FieldTwin(self.camera, self.crop, **(params | changes))
 
     def crop_tint(self):

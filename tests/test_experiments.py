@@ -14,7 +14,7 @@ import pytest
 import rowlib.experiments as ex
 from rowlib import Camera, Crop
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.sensitivity import yaw_sensitivity
+from rowlib.sensitivity import whatif_pivots, yaw_pivot_whatif, yaw_sensitivity
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -225,3 +225,12 @@ def test_yaw_sensitivity_finds_where_a_method_measures():
 def test_yaw_sensitivity_rejects_too_few_frames(n_frames):
     with pytest.raises(ValueError, match="n_frames"):
         yaw_sensitivity("soybean", n_frames=n_frames)
+
+
+def test_whatif_pivots_run_from_the_camera_to_the_image_top():
+    pivots = whatif_pivots()
+    assert pivots["image centre (default)"] is None
+    ys = [pivots[k] for k in ("camera foot", "image bottom", "0.2 m beyond the centre", "image top")]
+    assert ys[0] == 0.0 and ys == sorted(ys) and len(set(ys)) == 4
+    with pytest.raises(ValueError, match="pivots"):
+        yaw_pivot_whatif({})

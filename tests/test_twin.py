@@ -87,6 +87,28 @@ def test_vp_noise_rotates_the_rows(cam):
     assert FieldTwin(cam, Crop.maize(), vp_noise_deg=0.0).render(0.0).params["yaw_deg"] == 0.0
 
 
+def test_yaw_pivot_is_where_the_yawed_rows_keep_their_offset(cam):
+    centre_y = float(cam.image_to_ground(cam.cx, cam.cy, distorted=False)[1])
+    default = FieldTwin(cam, Crop.maize(), seed=0)
+    explicit = FieldTwin(cam, Crop.maize(), seed=0, yaw_pivot_m=centre_y)
+    assert np.array_equal(default.render(0.03, index=2).rgb, explicit.render(0.03, index=2).rgb)
+    s = Crop.maize().row_spacing_m
+    for twin, pivot in ((default, centre_y), (FieldTwin(cam, Crop.maize(), seed=0, yaw_pivot_m=0.0), 0.0),
+                        (FieldTwin(cam, Crop.maize(), seed=0, yaw_pivot_m=2.0), 2.0)):
+        for line in twin.row_lines(0.05, 5.0):
+            X, Y = cam.image_to_ground(line[:, 0], line[:, 1], distorted=True)
+            slope, icpt = np.polyfit(Y, X, 1)
+            assert slope == pytest.approx(np.tan(np.radians(5.0)), abs=1e-3)
+            x_at_pivot = icpt + slope * pivot - 0.05           # on a sowing line (k + 1/2) s there
+            assert (x_at_pivot / s - 0.5) == pytest.approx(round(x_at_pivot / s - 0.5), abs=2e-3)
+
+
+@pytest.mark.parametrize("bad", [-0.5, float("nan"), "far"])
+def test_yaw_pivot_rejects_bad_values(cam, bad):
+    with pytest.raises((ValueError, TypeError), match="yaw_pivot_m"):
+        FieldTwin(cam, Crop.maize(), yaw_pivot_m=bad)
+
+
 def test_distortion_bends_the_rows(cam):
     def straightness_px(line):  # largest distance from the best straight line u = a v + b
         coef = np.polyfit(line[:, 1], line[:, 0], 1)
