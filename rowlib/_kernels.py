@@ -19,7 +19,7 @@ frames for every variant and filter option.
 
 ``HAVE_NUMBA`` is False when numba cannot be imported; the fast path then keeps
 its numpy engine. Compiled code is cached next to this file (``cache=True``),
-so only the first run on a machine pays the compilation (a few seconds).
+so only the first run on a machine pays the compilation (about 8 s here).
 """
 
 from __future__ import annotations
