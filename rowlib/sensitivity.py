@@ -11,6 +11,14 @@ check (:mod:`rowlib.check`) come out if the paper's rows had yawed about
 another point? ``python -m rowlib.sensitivity`` (``make whatif``) writes its
 table to ``results/tables/beyond_yaw_pivot.csv``. It is a what-if, never the
 reproduction: the pivot stays the twin's documented default everywhere else.
+
+:func:`plant_noise_scatter` looks at the scatter that remains without any yaw:
+every method follows the frame-to-frame wander of the crop's own lateral
+position, which the plants' dither, rotation and asymmetric shapes
+(:class:`~rowlib.twin.FieldTwin` ``plant_dither_m``, ``plant_rotation_deg``,
+``mirrored_plants``) make; it measures each method with them switched off in
+turn (``results/tables/beyond_plant_noise.csv``, also
+written by ``make whatif``).
 """
 
 from __future__ import annotations
@@ -28,7 +36,17 @@ from .experiments import VARIANTS, Sweep, _setup
 from .results import TABLES_DIR, save_table
 from .segmentation import segment_lab
 
-__all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots"]
+__all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS"]
+
+#: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
+PLANT_NOISE_SETTINGS = {
+    "as drawn": {},
+    "no dither": dict(plant_dither_m=0.0),
+    "no rotation": dict(plant_rotation_deg=0.0),
+    "neither": dict(plant_dither_m=0.0, plant_rotation_deg=0.0),
+    "mirrored sprites": dict(mirrored_plants=True),
+    "none of the three": dict(plant_dither_m=0.0, plant_rotation_deg=0.0, mirrored_plants=True),
+}
 
 
 def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40, seed: int = 0,
@@ -68,6 +86,47 @@ def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40,
         rows.append(dict(algorithm=variant.algorithm, variant=variant.variant, slope_m=float(slope),
                          sd_mm=float(1e3 * e.std()), sd_without_yaw_mm=float(1e3 * (e - slope * t - icpt).std())))
     return pd.DataFrame(rows).set_index(["algorithm", "variant"])
+
+
+def plant_noise_scatter(crop: str, condition: str = "weed_5", *, offset_m: float = 0.0, n_frames: int = 40,
+                        seed: int = 0, variants=VARIANTS, settings: dict | None = None) -> pd.DataFrame:
+    """Scatter of every method without the rows' yaw, with the plants' own noise switched off in turn.
+
+    The frames are those of the sweeps (same seed and indices) with
+    ``vp_noise_deg = 0``; the algorithms, their templates and the target tint
+    stay those of the twin as drawn (what a user would have), and only the
+    twin that renders the frames changes, as ``settings`` says
+    (:data:`PLANT_NOISE_SETTINGS` by default).
+
+    Returns
+    -------
+    table : DataFrame
+        Index (setting, algorithm, variant): ``sd_mm`` (scatter of the
+        estimates over the frames) and ``bias_mm`` (their mean minus the true
+        offset).
+    """
+    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 2:
+        raise ValueError(f"n_frames must be an int >= 2 (a scatter needs two frames), got n_frames={n_frames!r}")
+    settings = PLANT_NOISE_SETTINGS if settings is None else dict(settings)
+    if not settings:
+        raise ValueError("settings must name at least one twin")
+    sweep = Sweep(crop, condition, (float(offset_m),), per_offset=int(n_frames), seed=seed,
+                  variants=tuple(variants), vp_noise_deg=0.0)
+    twin, tint, algorithms = _setup(sweep)
+    rows = []
+    for label, changes in settings.items():
+        render_twin = twin._with(**changes) if changes else twin
+        estimates = {v: [] for v, _ in algorithms}
+        for index in range(n_frames):
+            mask = segment_lab(render_twin.render(offset_m, index=index).rgb, target_ab=tint,
+                               radius_ab=sweep.radius_ab)
+            for variant, algorithm in algorithms:
+                estimates[variant].append(algorithm.measure(mask).offset_m)
+        for variant, est in estimates.items():
+            e = np.asarray(est)
+            rows.append(dict(setting=label, algorithm=variant.algorithm, variant=variant.variant,
+                             sd_mm=float(1e3 * e.std()), bias_mm=float(1e3 * (e.mean() - offset_m))))
+    return pd.DataFrame(rows).set_index(["setting", "algorithm", "variant"])
 
 
 def whatif_pivots(camera: Camera | None = None) -> dict:
@@ -129,19 +188,33 @@ def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
-                                     description="The reproduction check with the rows' yaw about other points.")
-    parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (as make check)")
-    parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (as make check)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    parser.add_argument("--out", default=str(TABLES_DIR / "beyond_yaw_pivot.csv"), help="CSV to write")
+                                     description="Analyses beyond the paper: the reduced check with the rows' yaw "
+                                                 "about other points, and the scatter the plants' own noise makes.")
+    parser.add_argument("--only", choices=("pivots", "plants"), default=None, help="run one analysis only")
+    parser.add_argument("--per-offset", type=int, default=12, help="pivots: frames per displacement (as make check)")
+    parser.add_argument("--step-m", type=float, default=0.02, help="pivots: displacement step, metres (as make check)")
+    parser.add_argument("--frames", type=int, default=40, help="plants: frames per crop and offset")
+    parser.add_argument("--workers", type=int, default=None, help="pivots: processes (default: all cores)")
+    parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
-    t0 = time.perf_counter()
-    table = yaw_pivot_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
-                             progress=sys.stderr.isatty())
-    out = save_table(table, Path(args.out).stem, folder=Path(args.out).parent, index=False)
-    with pd.option_context("display.width", 200, "display.max_columns", 30):
-        print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
-    print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    show = dict(float_format=lambda v: f"{v:.2f}")
+    if args.only in (None, "pivots"):
+        t0 = time.perf_counter()
+        table = yaw_pivot_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                                 progress=sys.stderr.isatty())
+        out = save_table(table, "beyond_yaw_pivot", folder=args.out, index=False)
+        with pd.option_context("display.width", 200, "display.max_columns", 30):
+            print(table.to_string(index=False, **show))
+        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    if args.only in (None, "plants"):
+        t0 = time.perf_counter()
+        table = pd.concat({(crop, off): plant_noise_scatter(crop, offset_m=off, n_frames=args.frames)
+                           for crop in ("maize", "soybean") for off in (0.0, 0.1)}, names=["crop", "offset_m"])
+        out = save_table(table, "beyond_plant_noise", folder=args.out)
+        wide = table["sd_mm"].unstack("setting")[list(PLANT_NOISE_SETTINGS)]
+        with pd.option_context("display.width", 200, "display.max_columns", 30):
+            print(wide.to_string(**show))
+        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
     return 0
 
 

@@ -55,6 +55,9 @@ __all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "load_sprite_
 #: How crop plants are laid into the scene (:class:`FieldTwin` ``plants``).
 PLANT_MODELS = ("flat", "standing")
 
+#: Largest rotation of a weed's image about its base, degrees.
+_WEED_ROTATION_DEG = 8.0
+
 PLANTS_DIR = Path(__file__).resolve().parent.parent / "data" / "plants"
 
 #: Margin in pixels of the ideal canvas around the image, so that the barrel
@@ -127,6 +130,15 @@ def load_sprite_set(folder: str) -> tuple:
     return tuple(_Sprite(s) for s in load_sprites(folder))
 
 
+def _mirror_union(rgba: np.ndarray) -> np.ndarray:
+    """An RGBA sprite together with its left-right mirror image (the sprite's own pixels on top)."""
+    mirror = rgba[:, ::-1]
+    out = rgba.copy()
+    fill = (mirror[..., 3] > 127) & ~(rgba[..., 3] > 127)
+    out[fill] = mirror[fill]
+    return out
+
+
 class FieldTwin:
     """Generator of synthetic frames of a sown field (section 2.4).
 
@@ -147,6 +159,19 @@ class FieldTwin:
     vp_noise_deg : float
         The rows' direction (and so the vanishing point) is rotated by a yaw
         drawn uniformly in ``[-vp_noise_deg, vp_noise_deg]``, >= 0.
+    plant_dither_m : float
+        Standard deviation of each crop plant's lateral position about its
+        sowing line, metres (the paper's "dither respect theoretical
+        position"), >= 0.
+    plant_rotation_deg : float
+        Each crop plant's image is rotated about its base by an angle drawn
+        uniformly in ``[-plant_rotation_deg, plant_rotation_deg]`` (the
+        paper's "slight random rotation"), in [0, 90).
+    mirrored_plants : bool
+        Replace each crop sprite by the union of itself and its mirror image,
+        left-right symmetric about the sowing line (an analysis switch of
+        :func:`rowlib.sensitivity.plant_noise_scatter`: the plants' own
+        asymmetry moves the rows' lateral centroid from frame to frame).
     yaw_pivot_m : float, optional
         Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of the
         point the rows yaw about, where the offset is defined. The paper does
@@ -178,7 +203,7 @@ class FieldTwin:
 
     def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
                  vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None,
-                 yaw_pivot_m=None):
+                 yaw_pivot_m=None, plant_dither_m=0.012, plant_rotation_deg=8.0, mirrored_plants=False):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -197,6 +222,14 @@ class FieldTwin:
             if yaw_pivot_m < 0:
                 raise ValueError(f"yaw_pivot_m must be >= 0 (ahead of the camera), got yaw_pivot_m={yaw_pivot_m!r}")
         self.yaw_pivot_m = yaw_pivot_m
+        dither = check_finite(plant_dither_m, "plant_dither_m")
+        if dither < 0:
+            raise ValueError(f"plant_dither_m must be >= 0, got plant_dither_m={dither!r}")
+        self.plant_dither_m = dither
+        rotation = check_finite(plant_rotation_deg, "plant_rotation_deg")
+        if not 0 <= rotation < 90:
+            raise ValueError(f"plant_rotation_deg must be in [0, 90), got plant_rotation_deg={rotation!r}")
+        self.plant_rotation_deg = rotation
         self.shading = bool(shading)
         self.distorted = bool(distorted)
         if plants not in PLANT_MODELS:
@@ -206,7 +239,10 @@ class FieldTwin:
             raise ValueError(f"seed must be a non-negative int, got seed={seed!r}")
         self.seed = int(seed)
         self.plants_dir = Path(plants_dir) if plants_dir is not None else PLANTS_DIR
+        self.mirrored_plants = bool(mirrored_plants)
         self._plants = load_sprite_set(str(self.plants_dir / crop.name))
+        if self.mirrored_plants:
+            self._plants = tuple(_Sprite(_mirror_union(sp.levels[0])) for sp in self._plants)
         self._weeds = load_sprite_set(str(self.plants_dir / "weeds"))
         self._plant_mean_aspect = float(np.mean([sp.aspect for sp in self._plants]))
         self._setup_canvas()
@@ -215,7 +251,9 @@ class FieldTwin:
         return (f"FieldTwin({self.crop.name}, weed_cover={self.weed_cover}, missing={self.missing}, "
                 f"double={self.double}, vp_noise_deg={self.vp_noise_deg}, shading={self.shading}, "
                 f"distorted={self.distorted}, plants={self.plants!r}, seed={self.seed}"
-                + ("" if self.yaw_pivot_m is None else f", yaw_pivot_m={self.yaw_pivot_m}") + ")")
+                + ("" if self.yaw_pivot_m is None else f", yaw_pivot_m={self.yaw_pivot_m}")
+                + f", plant_dither_m={self.plant_dither_m}, plant_rotation_deg={self.plant_rotation_deg}"
+                + (", mirrored_plants=True" if self.mirrored_plants else "") + ")")
 
     # ------------------------------------------------------------------ geometry set-up
     def _setup_canvas(self):
@@ -325,7 +363,9 @@ class FieldTwin:
         """This twin with some parameters changed (for its calibration frames)."""
         params = dict(weed_cover=self.weed_cover, missing=self.missing, double=self.double,
                       vp_noise_deg=self.vp_noise_deg, shading=self.shading, distorted=self.distorted,
-                      plants=self.plants, seed=self.seed, plants_dir=self.plants_dir, yaw_pivot_m=self.yaw_pivot_m)
+                      plants=self.plants, seed=self.seed, plants_dir=self.plants_dir, yaw_pivot_m=self.yaw_pivot_m,
+                      plant_dither_m=self.plant_dither_m, plant_rotation_deg=self.plant_rotation_deg,
+                      mirrored_plants=self.mirrored_plants)
         return FieldTwin(self.camera, self.crop, **(params | changes))
 
     def crop_tint(self):
@@ -434,7 +474,7 @@ class FieldTwin:
                 continue
             n_positions += n
             ys = ys + rng.normal(0, 0.12 * p, n)  # in-row dither
-            xs = offset_m + (k + 0.5) * s + tan_yaw * (ys - self._pivot_y) + rng.normal(0, 0.012, n)
+            xs = offset_m + (k + 0.5) * s + tan_yaw * (ys - self._pivot_y) + rng.normal(0, self.plant_dither_m, n)
             keep = rng.random(n) >= self.missing
             n_missing += int((~keep).sum())
             dbl = (rng.random(n) < self.double) & keep
@@ -476,7 +516,8 @@ class FieldTwin:
             ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
             ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
         h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
-        angle = rng.uniform(-8.0, 8.0, n)
+        rotation = self.plant_rotation_deg if label == 1 else _WEED_ROTATION_DEG
+        angle = rng.uniform(-rotation, rotation, n)
         flip = rng.random(n) < 0.5
         tint = rng.uniform(0.9, 1.1, (n, 3)) * rng.uniform(0.88, 1.12, (n, 1))
         ch, cw = self._canvas_size

@@ -14,7 +14,7 @@ import pytest
 import rowlib.experiments as ex
 from rowlib import Camera, Crop
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.sensitivity import whatif_pivots, yaw_pivot_whatif, yaw_sensitivity
+from rowlib.sensitivity import plant_noise_scatter, whatif_pivots, yaw_pivot_whatif, yaw_sensitivity
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -234,3 +234,14 @@ def test_whatif_pivots_run_from_the_camera_to_the_image_top():
     assert ys[0] == 0.0 and ys == sorted(ys) and len(set(ys)) == 4
     with pytest.raises(ValueError, match="pivots"):
         yaw_pivot_whatif({})
+
+
+def test_plant_noise_scatter_table_and_errors():
+    table = plant_noise_scatter("soybean", n_frames=3, variants=(Variant("Pattern", "All Lines"),),
+                                settings={"as drawn": {}, "exact": dict(plant_dither_m=0.0, plant_rotation_deg=0.0)})
+    assert list(table.index) == [("as drawn", "Pattern", "All Lines"), ("exact", "Pattern", "All Lines")]
+    assert np.isfinite(table.to_numpy()).all() and (table["sd_mm"] > 0).all()
+    with pytest.raises(ValueError, match="n_frames"):
+        plant_noise_scatter("soybean", n_frames=1)
+    with pytest.raises(ValueError, match="settings"):
+        plant_noise_scatter("soybean", n_frames=3, settings={})

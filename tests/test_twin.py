@@ -109,6 +109,41 @@ def test_yaw_pivot_rejects_bad_values(cam, bad):
         FieldTwin(cam, Crop.maize(), yaw_pivot_m=bad)
 
 
+@pytest.mark.parametrize("kwargs", [dict(plant_dither_m=-0.01), dict(plant_dither_m=float("nan")),
+                                    dict(plant_rotation_deg=95.0), dict(plant_rotation_deg=-1.0)])
+def test_plant_noise_switches_reject_bad_values(cam, kwargs):
+    (name,) = kwargs
+    with pytest.raises(ValueError, match=name):
+        FieldTwin(cam, Crop.maize(), **kwargs)
+
+
+def test_plant_noise_switches_put_plants_on_their_lines(cam):
+    crop = Crop.soybean()
+    exact = FieldTwin(cam, crop, vp_noise_deg=0.0, plant_dither_m=0.0, plant_rotation_deg=0.0, seed=0)
+    items, _ = exact._plant_items(np.random.default_rng(0), 0.07, 0.0)
+    mx, my = exact._margin
+    # a flat plant's base point is the ground point (x, y - h/2) of its sowing position
+    u = np.array([it[3] for it in items]) - mx
+    v = np.array([it[4] for it in items]) - my
+    X, _ = cam.image_to_ground(u, v, distorted=False)
+    assert np.abs(crop.distance_to_rows_m(X, 0.07)).max() < 1e-6
+    assert all(it[8] == 0.0 for it in items)                    # no rotation
+    drawn, _ = FieldTwin(cam, crop, vp_noise_deg=0.0, seed=0)._plant_items(np.random.default_rng(0), 0.07, 0.0)
+    u = np.array([it[3] for it in drawn]) - mx
+    X, _ = cam.image_to_ground(u, np.array([it[4] for it in drawn]) - my, distorted=False)
+    assert np.abs(crop.distance_to_rows_m(X, 0.07)).std() > 0.005   # the default dither moves them
+
+
+def test_mirrored_plants_are_symmetric_and_keep_their_pixels(cam):
+    plain = FieldTwin(cam, Crop.maize(), seed=0)
+    mirrored = FieldTwin(cam, Crop.maize(), mirrored_plants=True, seed=0)
+    for a, b in zip(plain._plants, mirrored._plants):
+        alpha_a, alpha_b = a.levels[0][..., 3] > 127, b.levels[0][..., 3] > 127
+        assert np.array_equal(alpha_b, alpha_b[:, ::-1])
+        assert (alpha_a <= alpha_b).all() and alpha_b.sum() > alpha_a.sum()
+        assert np.array_equal(b.levels[0][alpha_a], a.levels[0][alpha_a])
+
+
 def test_distortion_bends_the_rows(cam):
     def straightness_px(line):  # largest distance from the best straight line u = a v + b
         coef = np.polyfit(line[:, 1], line[:, 0], 1)
