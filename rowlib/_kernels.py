@@ -4,7 +4,7 @@
 OpenCV calls, each of which reads and writes the whole window stack once. On
 a small frame (240 x 320, 20 lines: 57,600 window pixels) those passes and the
 cost of each call, not the arithmetic, set the time. The kernels here do the
-same integer arithmetic in one pass per analysed row, compiled by numba:
+same integer arithmetic in one compiled call per frame, by numba:
 
 * :func:`segment_words`: the segmentation table look-up of RGBA words;
 * :func:`window_scores`: for each analysed row, the table look-up of its
@@ -12,8 +12,8 @@ same integer arithmetic in one pass per analysed row, compiled by numba:
   dilation, the packing into 64-bit words and the XOR popcount against every
   template (section 2.3.4).
 
-They take the table as bits (:func:`bit_table`, 2 MB, which stays in a core's
-cache where the 16 MB byte table does not). Everything is integer arithmetic,
+They take the table as bits (:func:`bit_table`: 2 MB instead of the 16 MB
+bool table, and faster to look up here). Everything is integer arithmetic,
 so the results are the reference's bit for bit; the tests check that on twin
 frames for every variant and filter option.
 
@@ -32,22 +32,12 @@ try:  # numba is optional: the numpy engine of rowlib.fastpath needs none of thi
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "bit_table", "pack_templates", "segment_words", "window_scores"]
+__all__ = ["HAVE_NUMBA", "bit_table", "segment_words", "window_scores"]
 
 
 def bit_table(lut: np.ndarray) -> np.ndarray:
     """The bool segmentation table as bits: code ``c`` is bit ``c & 7`` of byte ``c >> 3``."""
     return np.packbits(lut, bitorder="little")
-
-
-def pack_templates(templates: np.ndarray) -> np.ndarray:
-    """Templates ``(n, rows, W)`` bool as 64-bit words: pixel ``j`` is bit ``j & 63`` of word ``j >> 6``."""
-    n = templates.shape[0]
-    flat = templates.reshape(n, -1)
-    n_words = -(-flat.shape[1] // 64)
-    bits = np.zeros((n, n_words * 64), bool)
-    bits[:, :flat.shape[1]] = flat
-    return np.ascontiguousarray(np.packbits(bits, axis=1, bitorder="little").view("<u8"))
 
 
 if HAVE_NUMBA:
@@ -96,7 +86,10 @@ if HAVE_NUMBA:
         dilation (columns replicated, as the reference's ``cv2.dilate``,
         anchored at ``d // 2``) at the window's centre; ``k = 1`` and ``d = 1``
         switch either off. ``xor_out[t]`` becomes the number of analysed pixels
-        where template ``t`` (packed by :func:`pack_templates`) differs.
+        where template ``t`` differs; ``templates`` is ``(n, n_words)`` uint64,
+        each row the bytes of ``numpy.packbits`` of the template's analysed
+        pixels (zero-padded to whole words) read as little-endian words, as
+        :class:`~rowlib.fastpath.FastGuidance` packs them once for both engines.
         Returns the number of 1s in the rows.
         """
         n_rows, n_win, w = words.shape
@@ -170,7 +163,8 @@ if HAVE_NUMBA:
 
     @njit(**_JIT)
     def _score(flat, templates, xor_out):
-        # pack: pixel j of the rows is bit j & 63 of word j >> 6
+        # pack as numpy.packbits does, read as little-endian 64-bit words: pixel j of the
+        # rows is bit 7 - (j & 7) of byte j >> 3, i.e. bit (j & 63) ^ 7 of word j >> 6
         n_bits = flat.shape[0]
         n_words = templates.shape[1]
         packed = np.zeros(n_words, np.uint64)
@@ -180,12 +174,12 @@ if HAVE_NUMBA:
         for j in range(n_bits // 64):
             acc = uint64(0)
             for b in range(64):
-                acc |= uint64(flat[64 * j + b]) << uint64(b)
+                acc |= uint64(flat[64 * j + b]) << uint64(b ^ 7)
             packed[j] = acc
         if n_bits % 64:
             acc = uint64(0)
             for b in range(n_bits % 64):
-                acc |= uint64(flat[64 * (n_bits // 64) + b]) << uint64(b)
+                acc |= uint64(flat[64 * (n_bits // 64) + b]) << uint64(b ^ 7)
             packed[n_bits // 64] = acc
         for t in range(templates.shape[0]):
             count = uint64(0)

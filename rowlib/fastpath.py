@@ -52,7 +52,7 @@ Two engines do the per-frame work after OpenCV has widened the pixels to RGBA
 (``engine=``):
 
 ``"numba"`` (the default where numba is installed)
-    :mod:`rowlib._kernels`: one compiled pass per analysed row does the table
+    :mod:`rowlib._kernels`: one compiled call per frame does the table
     look-up (the table as bits, 2 MB), the median, the dilation, the packing
     and the XOR popcount. The numpy passes below each touch the whole window
     stack, and on a small frame those passes and the cost of each call set the
@@ -299,7 +299,7 @@ class FastGuidance:
         n_words = -(-n_bits // 64)
         packed = np.zeros((n_off, n_words * 8), np.uint8)
         packed[:, :-(-n_bits // 8)] = np.packbits(pm.templates.reshape(n_off, -1), axis=1)
-        self._templates64 = packed.view(np.uint64)
+        self._templates64 = packed.view("<u8")             # little-endian words, as the kernel reads them
         self._n_bits, self._n_bytes = n_bits, -(-n_bits // 8)
         self._mask_bytes = np.zeros(n_words * 8, np.uint8)
         self._mask64 = self._mask_bytes.view(np.uint64)
@@ -307,8 +307,7 @@ class FastGuidance:
         self._count = np.empty(self._templates64.shape, np.uint8)
         self._fused = self._bits is not None and not self._filter_full
         if self._fused:
-            # numba engine: the kernel's own bit order, and its outputs
-            self._kernel_templates = _kernels.pack_templates(pm.templates)
+            # numba engine: the kernel's parameters and outputs (it scores the same packed templates)
             self._kernel_k = max(pm.median, 1)             # 1: no median
             self._kernel_d = dk                            # 1: no dilation
             self._kernel_rows = np.empty((n_rows, w), np.uint8)
@@ -407,7 +406,7 @@ class FastGuidance:
     def _kernel(self, words):
         """numba engine: analysed rows and XOR counts of the windows; the number of 1s."""
         return _kernels.window_scores(words, self._bits, self._kernel_k, self._kernel_d,
-                                      self._kernel_templates, self._kernel_rows, self._kernel_xor)
+                                      self._templates64, self._kernel_rows, self._kernel_xor)
 
     def _analysed_fast(self, rgb):
         if self._filter_full:
