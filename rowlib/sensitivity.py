@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -47,6 +46,19 @@ PLANT_NOISE_SETTINGS = {
     "mirrored sprites": dict(mirrored_plants=True),
     "none of the three": dict(plant_dither_m=0.0, plant_rotation_deg=0.0, mirrored_plants=True),
 }
+
+
+def _measure_frames(twin, tint, radius_ab, algorithms, offset_m, n_frames):
+    """Each algorithm's estimates on frames ``0 .. n_frames - 1`` of ``twin`` at ``offset_m``,
+    segmented as the sweeps segment them; returns (frame parameters, {variant: estimates array})."""
+    params, estimates = [], {v: [] for v, _ in algorithms}
+    for index in range(n_frames):
+        frame = twin.render(offset_m, index=index)
+        params.append(frame.params)
+        mask = segment_lab(frame.rgb, target_ab=tint, radius_ab=radius_ab)
+        for variant, algorithm in algorithms:
+            estimates[variant].append(algorithm.measure(mask).offset_m)
+    return params, {v: np.asarray(e) for v, e in estimates.items()}
 
 
 def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40, seed: int = 0,
@@ -71,17 +83,10 @@ def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40,
         raise ValueError(f"n_frames must be an int >= 3 (a line fit needs a spread), got n_frames={n_frames!r}")
     sweep = Sweep(crop, condition, (0.0,), per_offset=int(n_frames), seed=seed, variants=tuple(variants))
     twin, tint, algorithms = _setup(sweep)
-    tan_yaw, estimates = [], {v: [] for v, _ in algorithms}
-    for index in range(n_frames):
-        frame = twin.render(0.0, index=index)
-        tan_yaw.append(np.tan(np.radians(frame.params["yaw_deg"])))
-        mask = segment_lab(frame.rgb, target_ab=tint, radius_ab=sweep.radius_ab)
-        for variant, algorithm in algorithms:
-            estimates[variant].append(algorithm.measure(mask).offset_m)
-    t = np.asarray(tan_yaw)
+    params, estimates = _measure_frames(twin, tint, sweep.radius_ab, algorithms, 0.0, n_frames)
+    t = np.tan(np.radians([p["yaw_deg"] for p in params]))
     rows = []
-    for variant, est in estimates.items():
-        e = np.asarray(est)
+    for variant, e in estimates.items():
         slope, icpt = np.polyfit(t, e, 1)
         rows.append(dict(algorithm=variant.algorithm, variant=variant.variant, slope_m=float(slope),
                          sd_mm=float(1e3 * e.std()), sd_without_yaw_mm=float(1e3 * (e - slope * t - icpt).std())))
@@ -116,14 +121,8 @@ def plant_noise_scatter(crop: str, condition: str = "weed_5", *, offset_m: float
     rows = []
     for label, changes in settings.items():
         render_twin = twin._with(**changes) if changes else twin
-        estimates = {v: [] for v, _ in algorithms}
-        for index in range(n_frames):
-            mask = segment_lab(render_twin.render(offset_m, index=index).rgb, target_ab=tint,
-                               radius_ab=sweep.radius_ab)
-            for variant, algorithm in algorithms:
-                estimates[variant].append(algorithm.measure(mask).offset_m)
-        for variant, est in estimates.items():
-            e = np.asarray(est)
+        _, estimates = _measure_frames(render_twin, tint, sweep.radius_ab, algorithms, offset_m, n_frames)
+        for variant, e in estimates.items():
             rows.append(dict(setting=label, algorithm=variant.algorithm, variant=variant.variant,
                              sd_mm=float(1e3 * e.std()), bias_mm=float(1e3 * (e.mean() - offset_m))))
     return pd.DataFrame(rows).set_index(["setting", "algorithm", "variant"])
@@ -138,11 +137,14 @@ def whatif_pivots(camera: Camera | None = None) -> dict:
     pattern method reads the rows, :func:`yaw_sensitivity`).
     """
     cam = Camera.paper() if camera is None else camera
-    h = cam.size[0]
-    y_of = {name: float(cam.image_to_ground(cam.cx, v, distorted=False)[1])
-            for name, v in (("bottom", h - 1), ("centre", cam.cy), ("top", 0))}
-    return {"camera foot": 0.0, "image bottom": y_of["bottom"], "image centre (default)": None,
-            "0.2 m beyond the centre": y_of["centre"] + 0.2, "image top": y_of["top"]}
+    return {"camera foot": 0.0, "image bottom": _centre_column_y(cam, cam.size[0] - 1),
+            "image centre (default)": None, "0.2 m beyond the centre": _centre_column_y(cam, cam.cy) + 0.2,
+            "image top": _centre_column_y(cam, 0)}
+
+
+def _centre_column_y(camera: Camera, v: float) -> float:
+    """Ground distance Y seen at image row ``v`` of the centre column (ideal lens)."""
+    return float(camera.image_to_ground(camera.cx, v, distorted=False)[1])
 
 
 def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
@@ -170,7 +172,8 @@ def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m
     pivots = whatif_pivots() if pivots is None else dict(pivots)
     if not pivots:
         raise ValueError("pivots must name at least one pivot")
-    centre_y = float(whatif_pivots()["0.2 m beyond the centre"]) - 0.2
+    camera = Camera.paper()
+    centre_y = _centre_column_y(camera, camera.cy)        # the twin's default pivot
     rows = []
     for label, pivot in pivots.items():
         summary = reproduce_summary(per_offset=per_offset, step_m=step_m, seed=seed, workers=workers,
