@@ -80,6 +80,14 @@ def check_positive(value, name: str) -> float:
     return value
 
 
+def check_non_negative(value, name: str) -> float:
+    """Return ``value`` as a float, raising unless it is finite and >= 0."""
+    value = check_finite(value, name)
+    if value < 0:
+        raise ValueError(f"{name} must be >= 0, got {name}={value!r}")
+    return value
+
+
 def check_fraction(value, name: str) -> float:
     """Return ``value`` as a float, raising unless it lies in [0, 1]."""
     value = check_finite(value, name)

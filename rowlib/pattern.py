@@ -28,7 +28,6 @@ count, kept as the reference the fast path is tested against.
 
 from __future__ import annotations
 
-
 import cv2
 import numpy as np
 

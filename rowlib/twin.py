@@ -45,7 +45,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import check_finite, check_fraction
+from ._validate import check_finite, check_fraction, check_non_negative
 from .camera import Camera
 from .crop import Crop
 from .segmentation import target_tint
@@ -217,15 +217,8 @@ class FieldTwin:
         if not 0.0 <= vp < 45.0:
             raise ValueError(f"vp_noise_deg must be in [0, 45), got vp_noise_deg={vp!r}")
         self.vp_noise_deg = vp
-        if yaw_pivot_m is not None:
-            yaw_pivot_m = check_finite(yaw_pivot_m, "yaw_pivot_m")
-            if yaw_pivot_m < 0:
-                raise ValueError(f"yaw_pivot_m must be >= 0 (ahead of the camera), got yaw_pivot_m={yaw_pivot_m!r}")
-        self.yaw_pivot_m = yaw_pivot_m
-        dither = check_finite(plant_dither_m, "plant_dither_m")
-        if dither < 0:
-            raise ValueError(f"plant_dither_m must be >= 0, got plant_dither_m={dither!r}")
-        self.plant_dither_m = dither
+        self.yaw_pivot_m = None if yaw_pivot_m is None else check_non_negative(yaw_pivot_m, "yaw_pivot_m")
+        self.plant_dither_m = check_non_negative(plant_dither_m, "plant_dither_m")
         rotation = check_finite(plant_rotation_deg, "plant_rotation_deg")
         if not 0 <= rotation < 90:
             raise ValueError(f"plant_rotation_deg must be in [0, 90), got plant_rotation_deg={rotation!r}")
