@@ -224,6 +224,12 @@ def _upsample_prefix(q, sub=_SUB):
     return table
 
 
+def _legendre_p2_p3(t):
+    """The Legendre polynomials P2 and P3 of t."""
+    t2 = t * t
+    return 1.5 * t2 - 0.5, t * (2.5 * t2 - 1.5)
+
+
 def _legendre_basis(t):
     """Rows of the search parameters in c and d on lines t (L,): (7, L) each.
 
@@ -233,9 +239,7 @@ def _legendre_basis(t):
     ``P2 = (3 t**2 - 1) / 2`` and ``P3 = (5 t**3 - 3 t) / 2``; so that
     ``c = params @ basis_c`` and ``d = params @ basis_d``.
     """
-    t2 = t * t
-    p2 = 1.5 * t2 - 0.5
-    p3 = t * (2.5 * t2 - 1.5)
+    p2, p3 = _legendre_p2_p3(t)
     one, zero = np.ones_like(t), np.zeros_like(t)
     basis_c = np.stack([one, t, p2, zero, zero, zero, p3])
     basis_d = np.stack([zero, zero, zero, one, t, p2, zero])
@@ -245,9 +249,7 @@ def _legendre_basis(t):
 def _poly_lines(params, t):
     """c (N, L) and d (N, L) of candidate parameters (N, 7) on lines t (L,);
     see :func:`_legendre_basis`."""
-    t2 = t * t
-    p2 = 1.5 * t2 - 0.5
-    p3 = t * (2.5 * t2 - 1.5)
+    p2, p3 = _legendre_p2_p3(t)
     c = params[:, 0:1] + params[:, 1:2] * t + params[:, 2:3] * p2 + params[:, 6:7] * p3
     d = params[:, 3:4] + params[:, 4:5] * t + params[:, 5:6] * p2
     return c, d
