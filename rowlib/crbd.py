@@ -348,25 +348,6 @@ def crda(rows_x, gt: GroundTruth, *, sigma: float = 0.1, max_shift: int = 3) -> 
 # ---------------------------------------------------------------------------
 
 
-def _excess_green_planes(rgb):
-    """ExG = 2g - r - b on chromatic coordinates: the same values, bit for bit,
-    as :func:`rowlib.segmentation.excess_green`, computed on the three channel
-    planes (a reduction over the trailing axis of length 3 is several times
-    slower; our own speed-up). ``rgb`` is checked by the caller."""
-    r, g, b = (rgb[..., k].astype(np.float32) for k in range(3))
-    total = r + g
-    total += b
-    # Black pixels have no chroma: count them as grey so that ExG is 0 there.
-    np.maximum(total, np.float32(1), out=total)
-    r /= total
-    g /= total
-    b /= total
-    g *= 2
-    g -= r
-    g -= b
-    return g
-
-
 def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, median_px: int = 3) -> np.ndarray:
     """Vegetation mask of a real field image: excess green above its local mean.
 
@@ -409,7 +390,7 @@ def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, me
         raise ValueError(f"excess must be finite, got {excess=}")
     if median_px not in (0, 1) and (median_px < 3 or median_px % 2 == 0):
         raise ValueError(f"median_px must be 0, 1 or an odd integer >= 3, got {median_px=}")
-    exg = _excess_green_planes(rgb)
+    exg = excess_green(rgb)
     win = max(3, int(round(window_fraction * rgb.shape[1])) | 1)
     local = cv2.blur(exg, (win, 1), borderType=cv2.BORDER_REFLECT)
     mask = (exg - local) > excess

@@ -174,14 +174,21 @@ def segment_lab(rgb, *, target_ab=None, radius_ab=DEFAULT_RADIUS_AB, roi=None):
 
 
 def _chromatic(rgb):
-    """Chromatic coordinates r, g, b (each pixel's channels sum to 1)."""
+    """Chromatic coordinates r, g, b (each pixel's channels sum to 1), float32 planes.
+
+    Computed plane by plane (a reduction over the trailing axis of length 3 is
+    several times slower), in the order ``(r + g) + b``.
+    """
     check_rgb(rgb)
-    f = rgb.astype(np.float32)
-    total = f.sum(axis=2, keepdims=True)
+    r, g, b = (rgb[..., k].astype(np.float32) for k in range(3))
+    total = r + g
+    total += b
     # Black pixels have no chroma: count them as grey so the indices are 0 there.
-    np.copyto(total, np.float32(1), where=total == 0)
-    f /= total
-    return f[..., 0], f[..., 1], f[..., 2]
+    np.maximum(total, np.float32(1), out=total)
+    r /= total
+    g /= total
+    b /= total
+    return r, g, b
 
 
 def excess_green(rgb):

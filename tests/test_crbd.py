@@ -144,21 +144,6 @@ def test_segment_crbd_bad_input():
         crbd.segment_crbd(np.zeros((4, 4, 3), np.uint8), median_px=4)
 
 
-def test_segment_crbd_excess_green_matches_segmentation():
-    # segment_crbd computes ExG on channel planes for speed; it must equal
-    # rowlib.segmentation.excess_green bit for bit, black pixels included.
-    from rowlib.segmentation import excess_green
-
-    img = np.random.default_rng(1).integers(0, 256, (31, 47, 3), dtype=np.uint8)
-    img[0, :5] = 0
-    img[1, :3] = (0, 255, 0)
-    img[2, :3] = (255, 255, 255)
-    assert np.array_equal(crbd._excess_green_planes(img), excess_green(img))
-    # and on a non-contiguous view
-    view = np.random.default_rng(2).integers(0, 256, (20, 60, 3), dtype=np.uint8)[:, ::2]
-    assert np.array_equal(crbd._excess_green_planes(view), excess_green(view))
-
-
 def test_cumulative_histogram():
     levels, frac = crbd.cumulative_histogram([0.0, 0.5, 1.0], n_bins=4)
     assert levels.tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]

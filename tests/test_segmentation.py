@@ -61,6 +61,28 @@ def test_excess_green_values():
     assert modified_excess_green(img)[0, 0] == pytest.approx(1.262)
 
 
+def test_excess_green_equals_the_definition_bit_for_bit():
+    # the indices are computed on channel planes for speed; they must be the
+    # straightforward per-pixel definition, in float32, black pixels included
+    def definition(img):
+        f = img.astype(np.float32)
+        total = f.sum(axis=2, keepdims=True)
+        np.copyto(total, np.float32(1), where=total == 0)
+        f /= total
+        return f[..., 0], f[..., 1], f[..., 2]
+
+    img = np.random.default_rng(1).integers(0, 256, (31, 47, 3), dtype=np.uint8)
+    img[0, :5] = 0
+    img[1, :3] = (0, 255, 0)
+    img[2, :3] = (255, 255, 255)
+    view = np.random.default_rng(2).integers(0, 256, (20, 60, 3), dtype=np.uint8)[:, ::2]   # non-contiguous
+    for im in (img, view):
+        r, g, b = definition(im)
+        assert np.array_equal(excess_green(im), 2 * g - r - b)
+        assert np.array_equal(modified_excess_green(im),
+                              np.float32(1.262) * g - np.float32(0.884) * r - np.float32(0.311) * b)
+
+
 def test_otsu_on_index_separates_plants_from_soil():
     img, crop, weed = painted()
     mask = segment_index(excess_green(img))
