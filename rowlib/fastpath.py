@@ -264,6 +264,9 @@ class FastGuidance:
         h, w = self.camera.size
         filtered = pm.median > 0 or pm.dilate > 1
         self._filter_full = pm.lines is None and filtered    # whole mask: the reference's filter calls
+        if not self._filter_full and pm.median > 255:
+            # both engines count the k x k median windows in 16 bits
+            raise ValueError(f"median must be <= 255 on the fast path's analysed lines, got median={pm.median!r}")
         # Each analysed row v needs mask rows v - p .. v + p (replicated at the border).
         p = (pm.median // 2 + pm.dilate // 2) if filtered else 0
         dk = pm.dilate if pm.dilate > 1 else 1

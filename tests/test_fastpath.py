@@ -169,6 +169,8 @@ def test_rejects_bad_frames_and_options(cam):
     with pytest.raises(ValueError, match="pattern method"):
         FastGuidance(cam, Crop.maize(), method="single", target_ab=(-40.0, 40.0)).analysed(
             np.zeros((240, 320, 3), np.uint8))
+    with pytest.raises(ValueError, match="median must be <= 255"):   # its window sums would overflow
+        FastGuidance(cam, Crop.maize(), lines=20, median=257, target_ab=(-40.0, 40.0))
 
 
 @pytest.mark.parametrize("size", [(30, 5), (41, 9), (60, 67)])
