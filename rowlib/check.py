@@ -81,14 +81,20 @@ def tolerance(metric: str, paper_value: float) -> float:
 
 
 def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, crops=("maize", "soybean"),
-                 yaw_pivot_m=None):
+                 yaw_pivot_m=None, vp_noise_deg=None, variants=None):
     """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set).
 
-    ``yaw_pivot_m`` is the twin's (:class:`~rowlib.twin.FieldTwin`); None keeps its default.
+    ``yaw_pivot_m``, ``vp_noise_deg`` and ``variants`` are the twin's and the
+    sweep's (:class:`~rowlib.twin.FieldTwin`, :class:`~rowlib.experiments.Sweep`);
+    None keeps their defaults. Variants with options must keep the seven
+    (algorithm, variant) rows of the tables.
     """
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
+    extra = {} if vp_noise_deg is None else dict(vp_noise_deg=float(vp_noise_deg))
+    if variants is not None:
+        extra["variants"] = tuple(variants)
     return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed,
-                  yaw_pivot_m=yaw_pivot_m)
+                  yaw_pivot_m=yaw_pivot_m, **extra)
             for crop in crops for cond in conditions]
 
 
@@ -101,10 +107,11 @@ def summarize_tables(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def reproduce_summary(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, executor=None,
-                      workers=None, progress=True, crops=("maize", "soybean"), yaw_pivot_m=None) -> pd.DataFrame:
+                      workers=None, progress=True, crops=("maize", "soybean"), yaw_pivot_m=None,
+                      vp_noise_deg=None, variants=None) -> pd.DataFrame:
     """Run the sweeps of Tables 1-8 and summarise them (index crop, condition, algorithm, variant)."""
     rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, crops=crops,
-                                   yaw_pivot_m=yaw_pivot_m),
+                                   yaw_pivot_m=yaw_pivot_m, vp_noise_deg=vp_noise_deg, variants=variants),
                       executor=executor, workers=workers, progress=progress)
     return summarize_tables(rows)
 
@@ -221,10 +228,14 @@ def main(argv=None) -> int:
     parser.add_argument("--yaw-pivot-m", type=float, default=None,
                         help="ground distance of the rows' yaw pivot, metres (a what-if: the paper does not say; "
                              "default: the ground point at the image centre)")
+    parser.add_argument("--vp-noise-deg", type=float, default=None,
+                        help="largest yaw of the rows on the ground, degrees (a what-if: the paper's 'noise of "
+                             "+-5 deg of the vanishing point' does not say in which plane; default: 5)")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
-                                workers=args.workers, progress=sys.stderr.isatty(), yaw_pivot_m=args.yaw_pivot_m)
+                                workers=args.workers, progress=sys.stderr.isatty(), yaw_pivot_m=args.yaw_pivot_m,
+                                vp_noise_deg=args.vp_noise_deg)
     report, verdict = check_report(summary)
     save_table(report, "report", folder=args.out, index=False)
     save_table(summary, "summary", folder=args.out)

@@ -11,6 +11,11 @@ check (:mod:`rowlib.check`) come out if the paper's rows had yawed about
 another point? ``python -m rowlib.sensitivity`` (``make whatif``) writes its
 table to ``results/tables/beyond_yaw_pivot.csv``. It is a what-if, never the
 reproduction: the pivot stays the twin's documented default everywhere else.
+:func:`yaw_range_whatif` does the same for smaller yaws (none, 2.5 degrees, and
+the paper's 5 degrees read in the image instead of on the ground;
+``beyond_yaw_range.csv``), and :func:`hist_window_whatif` for bird's-eye
+windows of the single histogram that reach farther than its default, which is
+centred on the pivot (``beyond_hist_window.csv``).
 
 :func:`plant_noise_scatter` looks at the scatter that remains without any yaw:
 every method follows the frame-to-frame wander of the crop's own lateral
@@ -19,6 +24,14 @@ position, which the plants' dither, rotation and asymmetric shapes
 ``mirrored_plants``) make; it measures each method with them switched off in
 turn (``results/tables/beyond_plant_noise.csv``, also
 written by ``make whatif``).
+
+:func:`pattern_confidence_ceiling` looks at the pattern method's confidence,
+Eq. (2), which on the twin stays 0.1-0.2 below the paper's at every weed and
+missing-plant level: it sets the confidence of the frames beside that of a
+mask equal to the in-phase template (rows that fill their band and nothing
+else) and measures how much of the band the twin's rows fill
+(``results/tables/beyond_pattern_confidence.csv``, also written by
+``make whatif``).
 """
 
 from __future__ import annotations
@@ -33,9 +46,12 @@ import pandas as pd
 from .camera import Camera
 from .experiments import VARIANTS, Sweep, _setup
 from .results import TABLES_DIR, save_table
+from ._validate import check_finite
 from .segmentation import segment_lab
 
-__all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS"]
+__all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
+           "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
+           "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -45,6 +61,13 @@ PLANT_NOISE_SETTINGS = {
     "neither": dict(plant_dither_m=0.0, plant_rotation_deg=0.0),
     "mirrored sprites": dict(mirrored_plants=True),
     "none of the three": dict(plant_dither_m=0.0, plant_rotation_deg=0.0, mirrored_plants=True),
+}
+
+#: The twins of :func:`pattern_confidence_ceiling`: label -> FieldTwin parameters changed.
+CONFIDENCE_SETTINGS = {
+    "as drawn": {},
+    "no yaw": dict(vp_noise_deg=0.0),
+    "clean rows": dict(vp_noise_deg=0.0, weed_cover=0.0, missing=0.0, shading=False),
 }
 
 
@@ -128,6 +151,80 @@ def plant_noise_scatter(crop: str, condition: str = "weed_5", *, offset_m: float
     return pd.DataFrame(rows).set_index(["setting", "algorithm", "variant"])
 
 
+def band_cover(mask, band) -> tuple:
+    """How a crop mask fills a template's band: (fill, outside).
+
+    ``fill`` is the fraction of the band's pixels that the mask covers,
+    ``outside`` the fraction of the other pixels that it covers; a mask equal
+    to the band gives (1, 0).
+
+    Examples
+    --------
+    >>> band = np.array([[True, True, False, False]])
+    >>> band_cover(np.array([[True, False, True, False]]), band)
+    (0.5, 0.5)
+    """
+    mask, band = np.asarray(mask), np.asarray(band)
+    if mask.shape != band.shape or mask.dtype != bool or band.dtype != bool:
+        raise ValueError(f"mask and band must be bool arrays of one shape, got mask {mask.dtype} {mask.shape} "
+                         f"and band {band.dtype} {band.shape}")
+    n_in, n_out = np.count_nonzero(band), np.count_nonzero(~band)
+    if n_in == 0 or n_out == 0:
+        raise ValueError(f"band must hold both on and off pixels, got {n_in} on and {n_out} off")
+    return float(np.count_nonzero(mask & band) / n_in), float(np.count_nonzero(mask & ~band) / n_out)
+
+
+def pattern_confidence_ceiling(crop: str, condition: str = "weed_5", *, n_frames: int = 20, seed: int = 0,
+                               settings: dict | None = None) -> pd.DataFrame:
+    """The pattern method's confidence (Eq. (2)) against the most its rows could give (beyond the paper).
+
+    Eq. (2) depends on how crisply the rows fill the template's band: a mask
+    equal to the in-phase template gives its ceiling. On the frames at offset
+    0 of the sweeps (same seed and indices) this measures Pattern/All Lines,
+    with its templates and the target tint of the twin as drawn, while the
+    twin that renders the frames changes as ``settings`` says
+    (:data:`CONFIDENCE_SETTINGS` by default: as drawn, without the yaw, and
+    with clean rows: no yaw, weeds, missing plants or shade).
+
+    Returns
+    -------
+    table : DataFrame
+        Index setting: ``confidence`` (mean over the segmented frames),
+        ``confidence_exact_mask`` (on the twin's exact crop mask: no
+        segmentation, no weeds), ``band_fill`` and ``crop_outside`` (the
+        crop mask against the in-phase template, :func:`band_cover`, mean over
+        the frames) and ``ceiling`` (Eq. (2) of the in-phase template itself).
+    """
+    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
+        raise ValueError(f"n_frames must be an int >= 1, got n_frames={n_frames!r}")
+    settings = CONFIDENCE_SETTINGS if settings is None else dict(settings)
+    if not settings:
+        raise ValueError("settings must name at least one twin")
+    variant = next(v for v in VARIANTS if (v.algorithm, v.variant) == ("Pattern", "All Lines"))
+    sweep = Sweep(crop, condition, (0.0,), per_offset=max(int(n_frames), 2), seed=seed, variants=(variant,))
+    twin, tint, ((_, pattern),) = _setup(sweep)
+    k = int(np.argmin(np.abs(pattern.offsets_m)))
+    if pattern.offsets_m[k] != 0.0:
+        raise ValueError("the pattern method's templates must include offset 0")
+    band = pattern.templates[k]                         # all lines: the in-phase template, (H, W)
+    ceiling = pattern.measure(band).confidence
+    rows = []
+    for label, changes in settings.items():
+        render_twin = twin._with(**changes) if changes else twin
+        conf, exact, fill, outside = [], [], [], []
+        for index in range(int(n_frames)):
+            frame = render_twin.render(0.0, index=index)
+            mask = segment_lab(frame.rgb, target_ab=tint, radius_ab=sweep.radius_ab)
+            conf.append(pattern.measure(mask).confidence)
+            exact.append(pattern.measure(frame.mask_crop).confidence)
+            f, o = band_cover(frame.mask_crop, band)
+            fill.append(f)
+            outside.append(o)
+        rows.append(dict(setting=label, confidence=float(np.mean(conf)), confidence_exact_mask=float(np.mean(exact)),
+                         band_fill=float(np.mean(fill)), crop_outside=float(np.mean(outside)), ceiling=ceiling))
+    return pd.DataFrame(rows).set_index("setting")
+
+
 def whatif_pivots(camera: Camera | None = None) -> dict:
     """Candidate yaw pivots, label -> ground distance Y in metres (None: the twin's default).
 
@@ -167,21 +264,128 @@ def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m
         ``within_tolerance`` (fraction of the counted cells), ``table_N`` for
         each counted table, one boolean column per claim, and ``passed``.
     """
-    from .check import check_report, reproduce_summary   # check builds on the experiments, as this module
-
     pivots = whatif_pivots() if pivots is None else dict(pivots)
     if not pivots:
         raise ValueError("pivots must name at least one pivot")
     camera = Camera.paper()
     centre_y = _centre_column_y(camera, camera.cy)        # the twin's default pivot
+    cases = {label: (centre_y if p is None else float(p), dict(yaw_pivot_m=p)) for label, p in pivots.items()}
+    return _check_whatif("pivot", "yaw_pivot_m", cases, per_offset=per_offset, step_m=step_m, seed=seed,
+                         workers=workers, progress=progress)
+
+
+def whatif_yaw_ranges(camera: Camera | None = None) -> dict:
+    """Candidate yaw ranges, label -> largest ground yaw in degrees (None: the twin's default, 5).
+
+    The paper's "noise of +-5 deg of the vanishing point" does not say in
+    which plane the 5 degrees lie. The twin reads them on the ground; read in
+    the image, as the angle the centre row's image turns through at the image
+    centre, they are a smaller yaw on the ground (:func:`ground_yaw_for_image_angle`).
+    Half the default and no yaw at all bracket them.
+    """
+    cam = Camera.paper() if camera is None else camera
+    return {"no yaw": 0.0, "2.5 deg on the ground": 2.5,
+            "5 deg in the image": ground_yaw_for_image_angle(cam, 5.0),
+            "5 deg on the ground (default)": None}
+
+
+def ground_yaw_for_image_angle(camera: Camera, image_angle_deg: float) -> float:
+    """Ground yaw (degrees) of a row through the image centre's ground point whose image there
+    turns ``image_angle_deg`` from the vertical (ideal lens).
+
+    Examples
+    --------
+    >>> round(ground_yaw_for_image_angle(Camera.paper(), 5.0), 2)   # the image stretches the yaw
+    3.7
+    """
+    from scipy.optimize import brentq
+
+    target = check_finite(image_angle_deg, "image_angle_deg")
+    if not 0.0 <= target < 45.0:
+        raise ValueError(f"image_angle_deg must be in [0, 45), got image_angle_deg={target!r}")
+    y0 = _centre_column_y(camera, camera.cy)
+    dy = 1e-3
+
+    def image_angle(yaw_deg):
+        t = np.tan(np.radians(yaw_deg))
+        u, v = camera.ground_to_image(np.array([-t * dy, t * dy]), np.array([y0 - dy, y0 + dy]), distorted=False)
+        return float(np.degrees(np.arctan2(u[1] - u[0], v[0] - v[1]))) - target
+
+    return 0.0 if target == 0.0 else float(brentq(image_angle, 0.0, 60.0, xtol=1e-9))
+
+
+def yaw_range_whatif(ranges: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                     workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with smaller yaws of the rows (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, once per range of ``ranges`` (label ->
+    ``vp_noise_deg``, None: the default; :func:`whatif_yaw_ranges` by
+    default); the table's first columns are ``yaw`` and ``vp_noise_deg``.
+    """
+    ranges = whatif_yaw_ranges() if ranges is None else dict(ranges)
+    if not ranges:
+        raise ValueError("ranges must name at least one yaw range")
+    default = Sweep.__dataclass_fields__["vp_noise_deg"].default
+    cases = {label: (default if r is None else float(r), dict(vp_noise_deg=r)) for label, r in ranges.items()}
+    return _check_whatif("yaw", "vp_noise_deg", cases, per_offset=per_offset, step_m=step_m, seed=seed,
+                         workers=workers, progress=progress)
+
+
+def whatif_hist_windows(camera: Camera | None = None) -> dict:
+    """Candidate bird's-eye windows of the single histogram, label -> farthest ground distance Y in metres
+    (None: :class:`~rowlib.single_histogram.SingleHistogram`'s default).
+
+    Every window starts at the ground seen at the bottom of the image centre
+    and spans ``x_range_m`` = +-1.2 m. The default ends as far beyond the
+    image centre's ground point (the yaw pivot) as it starts before it, so
+    that a yaw of the rows barely moves the fold; the paper only says that the
+    image is corrected to the ground. The others reach 2.0 m and the top of
+    the image (the whole view, as far as +-1.2 m covers it).
+    """
+    cam = Camera.paper() if camera is None else camera
+    return {"centred on the pivot (default)": None, "to 2.0 m": 2.0, "to the image top": _centre_column_y(cam, 0)}
+
+
+def hist_window_whatif(windows: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                       workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with other bird's-eye windows for the single histogram (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, once per window of ``windows`` (label ->
+    farthest ground Y in metres, None: the default; :func:`whatif_hist_windows`
+    by default): both Hist variants get ``y_range_m`` = (nearest ground of the
+    image centre column, Y), every other variant and the twin stay as they
+    are. The table's first columns are ``window`` and ``y_far_m``.
+    """
+    windows = whatif_hist_windows() if windows is None else dict(windows)
+    if not windows:
+        raise ValueError("windows must name at least one window")
+    camera = Camera.paper()
+    y_near = _centre_column_y(camera, camera.height - 1)
+    default_far = 2.0 * _centre_column_y(camera, camera.cy) - y_near   # SingleHistogram's default window
+    cases = {}
+    for label, y_far in windows.items():
+        if y_far is None:
+            cases[label] = (default_far, dict(variants=None))
+            continue
+        y_far = check_finite(y_far, "y_far_m")
+        if not y_far > y_near:
+            raise ValueError(f"y_far_m must be beyond the nearest ground seen, {y_near:.3f} m, got y_far_m={y_far!r}")
+        variants = tuple(v.with_options(y_range_m=(y_near, y_far)) if v.algorithm == "Hist" else v for v in VARIANTS)
+        cases[label] = (y_far, dict(variants=variants))
+    return _check_whatif("window", "y_far_m", cases, per_offset=per_offset, step_m=step_m, seed=seed,
+                         workers=workers, progress=progress)
+
+
+def _check_whatif(label_column, parameter, cases, **run) -> pd.DataFrame:
+    """The reduced check once per case: label -> (value of ``parameter``, keyword arguments of the run)."""
+    from .check import check_report, reproduce_summary   # check builds on the experiments, as this module
+
     rows = []
-    for label, pivot in pivots.items():
-        summary = reproduce_summary(per_offset=per_offset, step_m=step_m, seed=seed, workers=workers,
-                                    progress=progress, yaw_pivot_m=pivot)
+    for label, (value, changes) in cases.items():
+        summary = reproduce_summary(**run, **changes)
         report, verdict = check_report(summary)
         claims = report[report["table"] == "claim"]
-        row = dict(pivot=label, yaw_pivot_m=centre_y if pivot is None else float(pivot),
-                   within_tolerance=verdict["fraction_within_tolerance"])
+        row = {label_column: label, parameter: float(value), "within_tolerance": verdict["fraction_within_tolerance"]}
         row |= {f"table_{int(t)}": frac for t, frac in sorted(verdict["per_table"].items(), key=lambda kv: int(kv[0]))}
         row |= {name: bool(ok) for name, ok in zip(claims["algorithm"], claims["ok"])}
         row["passed"] = verdict["passed"]
@@ -192,12 +396,14 @@ def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
-                                                 "about other points, and the scatter the plants' own noise makes.")
-    parser.add_argument("--only", choices=("pivots", "plants"), default=None, help="run one analysis only")
-    parser.add_argument("--per-offset", type=int, default=12, help="pivots: frames per displacement (as make check)")
-    parser.add_argument("--step-m", type=float, default=0.02, help="pivots: displacement step, metres (as make check)")
-    parser.add_argument("--frames", type=int, default=40, help="plants: frames per crop and offset")
-    parser.add_argument("--workers", type=int, default=None, help="pivots: processes (default: all cores)")
+                                                 "about other points, the scatter the plants' own noise makes, and "
+                                                 "the pattern method's confidence against its ceiling.")
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "plants", "confidence"), default=None,
+                        help="run one analysis only")
+    parser.add_argument("--per-offset", type=int, default=12, help="pivots, yaw, window: frames per displacement (as make check)")
+    parser.add_argument("--step-m", type=float, default=0.02, help="pivots, yaw, window: displacement step, metres (as make check)")
+    parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
+    parser.add_argument("--workers", type=int, default=None, help="pivots, yaw, window: processes (default: all cores)")
     parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
     show = dict(float_format=lambda v: f"{v:.2f}")
@@ -209,6 +415,22 @@ def main(argv=None) -> int:
         with pd.option_context("display.width", 200, "display.max_columns", 30):
             print(table.to_string(index=False, **show))
         print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    if args.only in (None, "yaw"):
+        t0 = time.perf_counter()
+        table = yaw_range_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                                 progress=sys.stderr.isatty())
+        out = save_table(table, "beyond_yaw_range", folder=args.out, index=False)
+        with pd.option_context("display.width", 200, "display.max_columns", 30):
+            print(table.to_string(index=False, **show))
+        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    if args.only in (None, "window"):
+        t0 = time.perf_counter()
+        table = hist_window_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                                   progress=sys.stderr.isatty())
+        out = save_table(table, "beyond_hist_window", folder=args.out, index=False)
+        with pd.option_context("display.width", 200, "display.max_columns", 30):
+            print(table.to_string(index=False, **show))
+        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
     if args.only in (None, "plants"):
         t0 = time.perf_counter()
         table = pd.concat({(crop, off): plant_noise_scatter(crop, offset_m=off, n_frames=args.frames)
@@ -217,6 +439,15 @@ def main(argv=None) -> int:
         wide = table["sd_mm"].unstack("setting")[list(PLANT_NOISE_SETTINGS)]
         with pd.option_context("display.width", 200, "display.max_columns", 30):
             print(wide.to_string(**show))
+        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    if args.only in (None, "confidence"):
+        t0 = time.perf_counter()
+        table = pd.concat({(crop, cond): pattern_confidence_ceiling(crop, cond, n_frames=args.frames)
+                           for crop in ("maize", "soybean") for cond in ("weed_5", "weed_60")},
+                          names=["crop", "condition"])
+        out = save_table(table, "beyond_pattern_confidence", folder=args.out)
+        with pd.option_context("display.width", 200, "display.max_columns", 30):
+            print(table.to_string(**show))
         print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
     return 0
 

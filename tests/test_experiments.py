@@ -1,4 +1,5 @@
 import dataclasses
+import math
 import multiprocessing
 import os
 import signal
@@ -12,9 +13,11 @@ import pandas as pd
 import pytest
 
 import rowlib.experiments as ex
-from rowlib import Camera, Crop
+from rowlib import Camera, Crop, FieldTwin
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.sensitivity import plant_noise_scatter, whatif_pivots, yaw_pivot_whatif, yaw_sensitivity
+from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, ground_yaw_for_image_angle, hist_window_whatif,
+                                pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
+                                whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity)
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -245,3 +248,79 @@ def test_plant_noise_scatter_table_and_errors():
         plant_noise_scatter("soybean", n_frames=1)
     with pytest.raises(ValueError, match="settings"):
         plant_noise_scatter("soybean", n_frames=3, settings={})
+
+
+def test_band_cover_measures_fill_and_spill():
+    band = np.zeros((4, 8), bool)
+    band[:, 2:5] = True
+    assert band_cover(band, band) == (1.0, 0.0)
+    assert band_cover(~band, band) == (0.0, 1.0)
+    half = band.copy()
+    half[:2] = False                                   # half the band, and one spilled pixel
+    half[0, 7] = True
+    assert band_cover(half, band) == (0.5, 1 / 20)
+    with pytest.raises(ValueError, match="band"):
+        band_cover(band[:, :4], band)
+    with pytest.raises(ValueError, match="band"):
+        band_cover(band.astype(np.uint8), band)
+    with pytest.raises(ValueError, match="on and"):
+        band_cover(band, np.ones_like(band))
+
+
+def test_pattern_confidence_ceiling_table_and_errors():
+    table = pattern_confidence_ceiling("soybean", n_frames=2,
+                                       settings={"as drawn": {}, "clean rows": CONFIDENCE_SETTINGS["clean rows"]})
+    assert list(table.index) == ["as drawn", "clean rows"]
+    assert list(table.columns) == ["confidence", "confidence_exact_mask", "band_fill", "crop_outside", "ceiling"]
+    assert ((table.to_numpy() > 0) & (table.to_numpy() < 1)).all()
+    assert table["ceiling"].nunique() == 1                       # one template, whatever renders the frames
+    # weeds, yaw and shade cost confidence, and no frame reaches rows that fill their band exactly
+    assert table.loc["as drawn", "confidence"] < table.loc["clean rows", "confidence"] < table["ceiling"].iloc[0]
+    with pytest.raises(ValueError, match="n_frames"):
+        pattern_confidence_ceiling("soybean", n_frames=0)
+    with pytest.raises(ValueError, match="settings"):
+        pattern_confidence_ceiling("soybean", n_frames=1, settings={})
+
+
+@pytest.mark.parametrize("image_angle_deg", [2.0, 5.0, 12.0])
+def test_ground_yaw_turns_the_row_image_by_the_image_angle(image_angle_deg):
+    camera = Camera.paper(distorted=False)
+    yaw_deg = ground_yaw_for_image_angle(camera, image_angle_deg)
+    assert 0.0 < yaw_deg < image_angle_deg                       # the 45 deg view stretches the yaw
+    twin = FieldTwin(camera, Crop.soybean(), distorted=False)
+    # the row the offset puts through the pivot (the image centre's ground point), drawn by the twin
+    (line,) = [p for p in twin.row_lines(-0.225, yaw_deg) if np.abs(p[:, 0] - camera.cx).min() < 5]
+    du, dv = np.polyfit(line[:, 1], line[:, 0], 1)[0], 1.0
+    assert math.degrees(math.atan2(-du, dv)) == pytest.approx(image_angle_deg, abs=1e-6)
+    assert ground_yaw_for_image_angle(camera, 0.0) == 0.0
+    with pytest.raises(ValueError, match="image_angle_deg"):
+        ground_yaw_for_image_angle(camera, 50.0)
+
+
+def test_whatif_yaw_ranges_bracket_the_default():
+    ranges = whatif_yaw_ranges()
+    assert ranges["5 deg on the ground (default)"] is None
+    values = [v for v in ranges.values() if v is not None]
+    assert values == sorted(values) and values[0] == 0.0 and values[-1] < 5.0
+    with pytest.raises(ValueError, match="ranges"):
+        yaw_range_whatif({})
+
+
+def test_whatif_hist_windows_reach_farther_than_the_default():
+    windows = whatif_hist_windows()
+    assert windows["centred on the pivot (default)"] is None
+    camera = Camera.paper()
+    default = SingleHistogram(camera, Crop.soybean())
+    default_far_m = default.out_size[1] / default.px_per_m + camera.image_to_ground(camera.cx, camera.height - 1,
+                                                                                    distorted=False)[1]
+    fars = [v for v in windows.values() if v is not None]
+    assert fars == sorted(fars) and fars[0] > default_far_m
+    # the window's option reaches the single histogram
+    y_near = float(camera.image_to_ground(camera.cx, camera.height - 1, distorted=False)[1])
+    hist = make_algorithm(Variant("Hist", "No Dist.").with_options(y_range_m=(y_near, fars[-1])), camera,
+                          Crop.soybean())
+    assert hist.out_size[1] == round((fars[-1] - y_near) * hist.px_per_m)
+    with pytest.raises(ValueError, match="windows"):
+        hist_window_whatif({})
+    with pytest.raises(ValueError, match="y_far_m"):
+        hist_window_whatif({"too near": 0.3})
