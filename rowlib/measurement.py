@@ -20,7 +20,7 @@ import numpy as np
 
 from ._validate import check_mask
 
-__all__ = ["Measurement", "NO_PATTERN", "fold_histogram", "wrap_phase", "circular_mean_phase", "check_algorithm_mask"]
+__all__ = ["Measurement", "NO_PATTERN", "PEAKS", "fold_histogram", "wrap_phase", "circular_mean_phase", "check_algorithm_mask"]
 
 
 class Measurement(NamedTuple):
@@ -53,7 +53,11 @@ def wrap_phase(phase):
     return (np.asarray(phase) + 0.5) % 1.0 - 0.5
 
 
-def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None):
+#: How :func:`fold_histogram` reads the row position off the folded histogram.
+PEAKS = ("fundamental", "maximum")
+
+
+def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None, peak: str = "fundamental"):
     """Fold a vertical histogram over its sowing period (Søgaard and Olsen 2003).
 
     Column ``u`` goes to the bin of its phase ``((u - ref_px) / period_px) mod 1``;
@@ -70,16 +74,36 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None):
         Column of a row at offset 0 (the reference pattern).
     weights : (W,) array_like, optional
         Column weights (e.g. 0 for columns outside the valid view).
+    peak : {"fundamental", "maximum"}
+        Where the rows are read off the folded histogram. The paper takes "as
+        reference the maximum of the histogram" (section 2.3.1), but rows
+        that fill their band fold into a flat top with noise on it, whose
+        maximum is no single place. ``"fundamental"`` (the default) reads the
+        phase of the folded histogram's fundamental, its circular centroid,
+        which for a symmetric row profile is the middle of the top and does
+        not jump between its bins. ``"maximum"`` takes the paper literally:
+        the bin of the maximum, bins tied at it giving the circular mean of
+        their phases (``make whatif`` compares the two on the reduction
+        check: ``rowlib.sensitivity.hist_peak_whatif``).
 
     Returns
     -------
     mean_hist : (n_bins,) float ndarray
         NaN for bins that received no column.
     phase : float
-        Phase of the maximum in periods, in [-0.5, 0.5): the rows sit
-        ``phase * period`` to the right of the reference. It is the phase of
-        the fundamental of the folded histogram (see the code comment).
+        Phase of the rows in periods, in [-0.5, 0.5): the rows sit
+        ``phase * period`` to the right of the reference.
+
+    Examples
+    --------
+    >>> hist = np.tile([0, 3, 1, 0, 0], 4)          # a period of 5 columns, its top in bin 1
+    >>> round(fold_histogram(hist, 5.0, 0.0, peak="maximum")[1] * 5, 2)   # the centre of bin 1, pixels
+    1.5
+    >>> round(fold_histogram(hist, 5.0, 0.0)[1] * 5, 2)                   # pulled towards bin 2
+    1.62
     """
+    if peak not in PEAKS:
+        raise ValueError(f"peak must be one of {PEAKS}, got peak={peak!r}")
     hist = np.asarray(hist, dtype=float)
     n_bins = max(int(round(period_px)), 2)
     u = np.arange(hist.size, dtype=float)
@@ -92,13 +116,14 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None):
         mean_hist = np.where(counts > 0, sums / np.where(counts > 0, counts, 1), np.nan)
     if np.all(np.isnan(mean_hist)):
         return mean_hist, 0.0
-    # The position of the maximum, as the phase of the fundamental of the
-    # folded histogram (its circular centroid). For a symmetric row profile the
-    # two coincide; unlike an argmax, it does not jump between the bins of the
-    # flat top that a wide row gives, nor follow single noisy bins.
     ok = ~np.isnan(mean_hist)
-    angle = 2 * np.pi * (np.flatnonzero(ok) + 0.5) / n_bins
-    h = mean_hist[ok]
+    if peak == "maximum":
+        top = np.flatnonzero(mean_hist == np.nanmax(mean_hist))
+        angle = 2 * np.pi * (top + 0.5) / n_bins
+        h = np.ones(top.size)
+    else:
+        angle = 2 * np.pi * (np.flatnonzero(ok) + 0.5) / n_bins
+        h = mean_hist[ok]
     z = np.sum(h * np.exp(1j * angle))
     if abs(z) < 1e-12 * max(float(np.abs(h).sum()), 1e-300):
         return mean_hist, 0.0

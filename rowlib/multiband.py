@@ -3,8 +3,10 @@
 The mask is cut into horizontal bands; the vertical histogram of each band
 (column sums) is folded over the sowing period that the camera model predicts
 for that band (in pixels, pinhole geometry at the band's centre row), and the
-phase of the maximum of the folded (mean) histogram gives the position of the
-rows in that band. As in the paper, the offset is the mean of the band
+position of the top of the folded (mean) histogram gives the position of the
+rows in that band: by default the phase of its fundamental, the middle of a
+flat top, or with ``peak="maximum"`` the bin of its maximum, as the paper
+words it (:func:`~rowlib.measurement.fold_histogram`). As in the paper, the offset is the mean of the band
 estimates (taken on the circle, so that phases near +-half a period do no
 harm), and the confidence of a band is Eq. (1):
 
@@ -24,7 +26,7 @@ import numpy as np
 
 from .camera import Camera
 from .crop import Crop
-from .measurement import NO_PATTERN, Measurement, check_algorithm_mask, circular_mean_phase, fold_histogram
+from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, circular_mean_phase, fold_histogram
 
 __all__ = ["MultiBandHistogram"]
 
@@ -40,6 +42,10 @@ class MultiBandHistogram:
         Number of horizontal bands (the paper uses 10).
     undistort : bool
         Correct the lens distortion of the mask before the histograms.
+    peak : {"fundamental", "maximum"}
+        How a band's phase is read off its folded histogram
+        (:func:`~rowlib.measurement.fold_histogram`): the phase of the folded
+        histogram's fundamental (the default) or, as the paper says, of its maximum.
 
     Examples
     --------
@@ -48,7 +54,8 @@ class MultiBandHistogram:
     (10,)
     """
 
-    def __init__(self, camera: Camera, crop: Crop, *, bands: int = 10, undistort: bool = False):
+    def __init__(self, camera: Camera, crop: Crop, *, bands: int = 10, undistort: bool = False,
+                 peak: str = "fundamental"):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -57,7 +64,9 @@ class MultiBandHistogram:
         if isinstance(bands, bool) or not isinstance(bands, (int, np.integer)) or not 1 <= bands <= h:
             raise ValueError(f"bands must be an int in [1, {h}], got bands={bands!r}")
         self.camera, self.crop = camera, crop
-        self.bands, self.undistort = int(bands), bool(undistort)
+        if peak not in PEAKS:
+            raise ValueError(f"peak must be one of {PEAKS}, got peak={peak!r}")
+        self.bands, self.undistort, self.peak = int(bands), bool(undistort), peak
         self.edges = np.linspace(0, h, self.bands + 1).round().astype(np.intp)
         centres = (self.edges[:-1] + self.edges[1:] - 1) / 2.0
         s = crop.row_spacing_m
@@ -81,7 +90,7 @@ class MultiBandHistogram:
         folded : list of ndarray
             Folded mean histogram of each band.
         phases : (bands,) ndarray
-            Phase of each band's maximum, in periods.
+            Phase of each band's rows (its maximum, or its fundamental), in periods.
         """
         mask = check_algorithm_mask(mask, self.camera)
         if self.undistort:
@@ -90,7 +99,7 @@ class MultiBandHistogram:
         for b in range(self.bands):
             band = mask[self.edges[b]:self.edges[b + 1]]
             hist = np.count_nonzero(band, axis=0).astype(float)
-            mean_hist, phase = fold_histogram(hist, self.period_px[b], self.ref_px[b])
+            mean_hist, phase = fold_histogram(hist, self.period_px[b], self.ref_px[b], peak=self.peak)
             hists.append(hist)
             folded.append(mean_hist)
             phases.append(phase)

@@ -15,7 +15,10 @@ reproduction: the pivot stays the twin's documented default everywhere else.
 the paper's 5 degrees read in the image instead of on the ground;
 ``beyond_yaw_range.csv``), and :func:`hist_window_whatif` for bird's-eye
 windows of the single histogram that reach farther than its default, which is
-centred on the pivot (``beyond_hist_window.csv``).
+centred on the pivot (``beyond_hist_window.csv``); :func:`hist_peak_whatif`
+lets both histogram methods read the rows at the bin of the folded maximum,
+as the paper words it, instead of the phase of the fundamental
+(``beyond_hist_peak.csv``).
 
 :func:`plant_noise_scatter` looks at the scatter that remains without any yaw:
 every method follows the frame-to-frame wander of the crop's own lateral
@@ -51,7 +54,7 @@ from .segmentation import segment_lab
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
-           "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows"]
+           "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -376,6 +379,24 @@ def hist_window_whatif(windows: dict | None = None, *, per_offset: int = 12, ste
                          workers=workers, progress=progress)
 
 
+def hist_peak_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0, workers=None,
+                     progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with the histogram methods reading the paper's maximum (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, twice: with the phase of the folded
+    histogram's fundamental (the default of both histogram methods) and with
+    the bin of its maximum (``peak="maximum"``,
+    :func:`~rowlib.measurement.fold_histogram`), as the paper words it, for
+    every Hists and Hist variant. The table's first columns are ``peak`` and
+    ``maximum`` (1.0 for the maximum, 0.0 for the fundamental).
+    """
+    maximum = tuple(v.with_options(peak="maximum") if v.algorithm in ("Hists", "Hist") else v for v in VARIANTS)
+    cases = {"fundamental (default)": (0.0, dict(variants=None)),
+             "maximum (the paper's words)": (1.0, dict(variants=maximum))}
+    return _check_whatif("peak", "maximum", cases, per_offset=per_offset, step_m=step_m, seed=seed,
+                         workers=workers, progress=progress)
+
+
 def _check_whatif(label_column, parameter, cases, **run) -> pd.DataFrame:
     """The reduced check once per case: label -> (value of ``parameter``, keyword arguments of the run)."""
     from .check import check_report, reproduce_summary   # check builds on the experiments, as this module
@@ -393,62 +414,48 @@ def _check_whatif(label_column, parameter, cases, **run) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _show(table, out, t0, *, index=True):
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
+        print(table.to_string(index=index, float_format=lambda v: f"{v:.2f}"))
+    print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
-                                                 "about other points, the scatter the plants' own noise makes, and "
-                                                 "the pattern method's confidence against its ceiling.")
-    parser.add_argument("--only", choices=("pivots", "yaw", "window", "plants", "confidence"), default=None,
+                                                 "about other points, with smaller yaws, with other bird's-eye "
+                                                 "windows and with the histograms' literal maximum; the scatter the "
+                                                 "plants' own noise makes; the pattern method's confidence against "
+                                                 "its ceiling.")
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "plants", "confidence"), default=None,
                         help="run one analysis only")
-    parser.add_argument("--per-offset", type=int, default=12, help="pivots, yaw, window: frames per displacement (as make check)")
-    parser.add_argument("--step-m", type=float, default=0.02, help="pivots, yaw, window: displacement step, metres (as make check)")
+    checks = "pivots, yaw, window, peak"          # the analyses that run the reduced check
+    parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
+    parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
-    parser.add_argument("--workers", type=int, default=None, help="pivots, yaw, window: processes (default: all cores)")
+    parser.add_argument("--workers", type=int, default=None, help=f"{checks}: processes (default: all cores)")
     parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
-    show = dict(float_format=lambda v: f"{v:.2f}")
-    if args.only in (None, "pivots"):
-        t0 = time.perf_counter()
-        table = yaw_pivot_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
-                                 progress=sys.stderr.isatty())
-        out = save_table(table, "beyond_yaw_pivot", folder=args.out, index=False)
-        with pd.option_context("display.width", 200, "display.max_columns", 30):
-            print(table.to_string(index=False, **show))
-        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
-    if args.only in (None, "yaw"):
-        t0 = time.perf_counter()
-        table = yaw_range_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
-                                 progress=sys.stderr.isatty())
-        out = save_table(table, "beyond_yaw_range", folder=args.out, index=False)
-        with pd.option_context("display.width", 200, "display.max_columns", 30):
-            print(table.to_string(index=False, **show))
-        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
-    if args.only in (None, "window"):
-        t0 = time.perf_counter()
-        table = hist_window_whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
-                                   progress=sys.stderr.isatty())
-        out = save_table(table, "beyond_hist_window", folder=args.out, index=False)
-        with pd.option_context("display.width", 200, "display.max_columns", 30):
-            print(table.to_string(index=False, **show))
-        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+    checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
+              "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak")}
+    for name, (whatif, table_name) in checks.items():
+        if args.only in (None, name):
+            t0 = time.perf_counter()
+            table = whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                           progress=sys.stderr.isatty())
+            _show(table, save_table(table, table_name, folder=args.out, index=False), t0, index=False)
     if args.only in (None, "plants"):
         t0 = time.perf_counter()
         table = pd.concat({(crop, off): plant_noise_scatter(crop, offset_m=off, n_frames=args.frames)
                            for crop in ("maize", "soybean") for off in (0.0, 0.1)}, names=["crop", "offset_m"])
         out = save_table(table, "beyond_plant_noise", folder=args.out)
-        wide = table["sd_mm"].unstack("setting")[list(PLANT_NOISE_SETTINGS)]
-        with pd.option_context("display.width", 200, "display.max_columns", 30):
-            print(wide.to_string(**show))
-        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+        _show(table["sd_mm"].unstack("setting")[list(PLANT_NOISE_SETTINGS)], out, t0)
     if args.only in (None, "confidence"):
         t0 = time.perf_counter()
         table = pd.concat({(crop, cond): pattern_confidence_ceiling(crop, cond, n_frames=args.frames)
                            for crop in ("maize", "soybean") for cond in ("weed_5", "weed_60")},
                           names=["crop", "condition"])
-        out = save_table(table, "beyond_pattern_confidence", folder=args.out)
-        with pd.option_context("display.width", 200, "display.max_columns", 30):
-            print(table.to_string(**show))
-        print(f"({time.perf_counter() - t0:.0f} s) -> {out}")
+        _show(table, save_table(table, "beyond_pattern_confidence", folder=args.out), t0)
     return 0
 
 

@@ -4,8 +4,10 @@ Following Okamoto et al. (2001), the mask is warped to the ground plane with
 the camera's ground homography (``cv2.warpPerspective``), where the rows are
 parallel and every column has the same metric; one vertical histogram is
 folded over the one sowing period (row spacing times the bird's-eye
-resolution), the phase of its maximum gives the offset, and the confidence is
-Eq. (1) on the folded histogram.
+resolution), the position of its top gives the offset (by default the phase
+of its fundamental, or with ``peak="maximum"`` the bin of its maximum, as the
+paper words it: :func:`~rowlib.measurement.fold_histogram`), and the
+confidence is Eq. (1) on the folded histogram.
 
 Columns of the bird's-eye view see different numbers of valid ground pixels
 (the view is a trapezoid). The histogram is the column sums, and the fold adds
@@ -26,7 +28,7 @@ import numpy as np
 
 from .camera import Camera
 from .crop import Crop
-from .measurement import NO_PATTERN, Measurement, check_algorithm_mask, fold_histogram
+from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, fold_histogram
 
 __all__ = ["SingleHistogram"]
 
@@ -46,6 +48,10 @@ class SingleHistogram:
         Ground Y covered; by default that of :meth:`Camera.ground_homography`.
     px_per_m : float
         Resolution of the bird's-eye view.
+    peak : {"fundamental", "maximum"}
+        How the phase is read off the folded histogram
+        (:func:`~rowlib.measurement.fold_histogram`): the phase of the folded
+        histogram's fundamental (the default) or, as the paper says, of its maximum.
 
     Examples
     --------
@@ -55,12 +61,15 @@ class SingleHistogram:
     """
 
     def __init__(self, camera: Camera, crop: Crop, *, undistort: bool = False,
-                 x_range_m=(-1.2, 1.2), y_range_m=None, px_per_m: float = 100.0):
+                 x_range_m=(-1.2, 1.2), y_range_m=None, px_per_m: float = 100.0,
+                 peak: str = "fundamental"):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
             raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
-        self.camera, self.crop, self.undistort = camera, crop, bool(undistort)
+        if peak not in PEAKS:
+            raise ValueError(f"peak must be one of {PEAKS}, got peak={peak!r}")
+        self.camera, self.crop, self.undistort, self.peak = camera, crop, bool(undistort), peak
         self.H, self.out_size = camera.ground_homography(x_range_m=x_range_m, y_range_m=y_range_m,
                                                          px_per_m=px_per_m)
         self.x0_m = float(x_range_m[0])
@@ -103,11 +112,11 @@ class SingleHistogram:
         view = self.birdseye(mask)
         with np.errstate(invalid="ignore", divide="ignore"):
             hist = np.where(self.valid_per_column > 0, view.sum(axis=0) / self.valid_per_column, 0.0)
-        mean_hist, phase = fold_histogram(hist, self.period_px, self.ref_px, weights=self.weights)
+        mean_hist, phase = fold_histogram(hist, self.period_px, self.ref_px, weights=self.weights, peak=self.peak)
         return hist, mean_hist, phase
 
     def measure(self, mask) -> Measurement:
-        """Offset (phase of the folded maximum) and confidence (Eq. (1))."""
+        """Offset (position of the folded top) and confidence (Eq. (1))."""
         mask = check_algorithm_mask(mask, self.camera)
         n_on = np.count_nonzero(mask)
         if n_on == 0 or n_on == mask.size:

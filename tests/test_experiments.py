@@ -324,3 +324,11 @@ def test_whatif_hist_windows_reach_farther_than_the_default():
         hist_window_whatif({})
     with pytest.raises(ValueError, match="y_far_m"):
         hist_window_whatif({"too near": 0.3})
+
+
+@pytest.mark.parametrize("algorithm", ["Hists", "Hist"])
+def test_histogram_variants_take_the_peak_option(algorithm):
+    camera, crop = Camera.paper(), Crop.soybean()
+    assert make_algorithm(Variant(algorithm, "No Dist."), camera, crop).peak == "fundamental"
+    variant = Variant(algorithm, "No Dist.").with_options(peak="maximum")
+    assert make_algorithm(variant, camera, crop).peak == "maximum"

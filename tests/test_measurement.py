@@ -114,3 +114,22 @@ def test_check_algorithm_mask_accepts_the_camera_size():
 def test_check_algorithm_mask_rejects_bad_masks(mask):
     with pytest.raises(ValueError, match="mask"):
         check_algorithm_mask(mask, Camera.paper())
+
+
+def test_fold_histogram_maximum_and_fundamental_differ_on_a_skewed_row():
+    hist = np.array([0, 4, 2, 2, 0] * 4, float)        # the row's peak at bin 1, its mass leaning right
+    _, at_max = fold_histogram(hist, 5.0, 0.0, peak="maximum")
+    _, centroid = fold_histogram(hist, 5.0, 0.0, peak="fundamental")
+    assert at_max == pytest.approx(1.5 / 5, abs=1e-12)   # the centre of bin 1
+    assert 1.5 / 5 < centroid < 2.5 / 5                  # pulled towards bins 2 and 3
+
+
+def test_fold_histogram_ties_at_the_maximum_average_on_the_circle():
+    hist = np.array([2, 0, 0, 0, 2] * 3, float)         # a flat top over bins 4 and 0, across the wrap
+    _, phase = fold_histogram(hist, 5.0, -0.5, peak="maximum")   # columns mid-bin, off the bin edges
+    assert phase == pytest.approx(0.0, abs=1e-12)        # between them, not half a period away
+
+
+def test_fold_histogram_rejects_an_unknown_peak():
+    with pytest.raises(ValueError, match="peak"):
+        fold_histogram(np.ones(8), 4.0, 0.0, peak="argmax")
