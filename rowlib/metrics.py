@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import linregress
 
-__all__ = ["summarize", "precision_mm", "confidence_threshold", "METRICS"]
+__all__ = ["summarize", "precision_mm", "error_tail", "confidence_threshold", "METRICS"]
 
 #: Columns of :func:`summarize`, in order.
 METRICS = ("precision_mm", "r2", "mae_mm", "bias_mm", "confidence", "n_images")
@@ -73,6 +73,55 @@ def summarize(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant")
     out.index = pd.MultiIndex.from_tuples(out.index, names=list(by)) if len(by) > 1 else pd.Index(
         [k[0] if isinstance(k, tuple) else k for k in out.index], name=by[0])
     return out[list(METRICS)]
+
+
+def error_tail(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant"), *,
+               gross_mm=(100.0, 200.0)) -> pd.DataFrame:
+    """How much of a group's precision comes from a few gross errors (beyond the paper).
+
+    The paper's precision is a standard deviation, so a few frames far off
+    weigh as much as the bulk. Beside it this gives the median and the 90th
+    percentile of the absolute error, the share of frames whose error exceeds
+    each of ``gross_mm``, and a *robust precision*: the precision with each
+    displacement's standard deviation replaced by 1.4826 times the median
+    absolute deviation of its estimates (the same for normal scatter, blind
+    to a tail of outliers).
+
+    Returns
+    -------
+    DataFrame
+        Indexed by ``by``: ``precision_mm``, ``robust_precision_mm``,
+        ``median_error_mm``, ``p90_error_mm`` and ``beyond_<g>mm`` for each
+        ``g`` of ``gross_mm``.
+
+    Examples
+    --------
+    >>> df = pd.DataFrame(dict(g=1, offset_m=0.0, estimate_m=[0.0, 0.002, -0.002, 0.001, -0.001, 0.3]))
+    >>> t = error_tail(df, by=["g"])
+    >>> round(float(t["precision_mm"].iloc[0])), round(float(t["robust_precision_mm"].iloc[0]), 1)
+    (245, 4.4)
+    >>> float(t["beyond_200mm"].iloc[0])
+    0.16666666666666666
+    """
+    missing = {"offset_m", "estimate_m", *by} - set(df.columns)
+    if missing:
+        raise ValueError(f"error_tail: missing columns {sorted(missing)}")
+    gross = [float(g) for g in gross_mm]
+    if not gross or not all(np.isfinite(g) and g > 0 for g in gross):
+        raise ValueError(f"gross_mm must be positive millimetres, got gross_mm={gross_mm!r}")
+    rows = {}
+    for key, g in df.groupby(list(by), sort=False):
+        err_mm = 1000.0 * (g["estimate_m"] - g["offset_m"]).abs()
+        mad = g.groupby("offset_m")["estimate_m"].agg(lambda e: np.median(np.abs(e - np.median(e))))
+        row = dict(precision_mm=precision_mm(g["offset_m"], g["estimate_m"]),
+                   robust_precision_mm=float(2000.0 * 1.4826 * mad.mean()),
+                   median_error_mm=float(err_mm.median()), p90_error_mm=float(err_mm.quantile(0.9)))
+        row |= {f"beyond_{g_mm:g}mm": float((err_mm > g_mm).mean()) for g_mm in gross}
+        rows[key] = row
+    out = pd.DataFrame.from_dict(rows, orient="index")
+    out.index = pd.MultiIndex.from_tuples(out.index, names=list(by)) if len(by) > 1 else pd.Index(
+        [k[0] if isinstance(k, tuple) else k for k in out.index], name=by[0])
+    return out
 
 
 def confidence_threshold(error_m, confidence, *, max_error_m: float = 0.03):

@@ -28,6 +28,9 @@ position, which the plants' dither, rotation and asymmetric shapes
 turn (``results/tables/beyond_plant_noise.csv``, also
 written by ``make whatif``).
 
+:func:`error_tails` measures how much of the precision of Tables 1-4 comes
+from a few frames far off (``beyond_error_tail.csv``).
+
 :func:`pattern_confidence_ceiling` looks at the pattern method's confidence,
 Eq. (2), which on the twin stays 0.1-0.2 below the paper's at every weed and
 missing-plant level: it sets the confidence of the frames beside that of a
@@ -47,14 +50,15 @@ import numpy as np
 import pandas as pd
 
 from .camera import Camera
-from .experiments import VARIANTS, Sweep, _setup
+from .experiments import VARIANTS, Sweep, _setup, run_sweeps
+from .metrics import error_tail
 from .results import TABLES_DIR, save_table
 from ._validate import check_finite
 from .segmentation import segment_lab
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
-           "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif"]
+           "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif", "error_tails"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -397,6 +401,22 @@ def hist_peak_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 
                          workers=workers, progress=progress)
 
 
+def error_tails(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0, workers=None,
+                progress: bool = False) -> pd.DataFrame:
+    """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
+    of every crop, condition and variant.
+
+    The sizes are those of ``make check`` by default; ``per_offset=50,
+    step_m=0.01`` gives the full-size sweeps of ``make figures`` (from its
+    cache when it has run).
+    """
+    from .check import paper_sweeps   # check builds on the experiments, as this module
+
+    rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed), workers=workers,
+                      progress=progress)
+    return error_tail(rows)
+
+
 def _check_whatif(label_column, parameter, cases, **run) -> pd.DataFrame:
     """The reduced check once per case: label -> (value of ``parameter``, keyword arguments of the run)."""
     from .check import check_report, reproduce_summary   # check builds on the experiments, as this module
@@ -427,9 +447,9 @@ def main(argv=None) -> int:
                                                  "windows and with the histograms' literal maximum; the scatter the "
                                                  "plants' own noise makes; the pattern method's confidence against "
                                                  "its ceiling.")
-    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "plants", "confidence"), default=None,
-                        help="run one analysis only")
-    checks = "pivots, yaw, window, peak"          # the analyses that run the reduced check
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "tail", "plants", "confidence"),
+                        default=None, help="run one analysis only")
+    checks = "pivots, yaw, window, peak, tail"    # the analyses that run the (reduced) check's sweeps
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -444,6 +464,11 @@ def main(argv=None) -> int:
             table = whatif(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
                            progress=sys.stderr.isatty())
             _show(table, save_table(table, table_name, folder=args.out, index=False), t0, index=False)
+    if args.only in (None, "tail"):
+        t0 = time.perf_counter()
+        table = error_tails(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                            progress=sys.stderr.isatty())
+        _show(table, save_table(table, "beyond_error_tail", folder=args.out), t0)
     if args.only in (None, "plants"):
         t0 = time.perf_counter()
         table = pd.concat({(crop, off): plant_noise_scatter(crop, offset_m=off, n_frames=args.frames)

@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rowlib.metrics import METRICS, confidence_threshold, precision_mm, summarize
+from rowlib.metrics import METRICS, confidence_threshold, error_tail, precision_mm, summarize
 
 
 # ---------------------------------------------------------------- precision_mm
@@ -109,3 +109,28 @@ def test_confidence_threshold_maximises_balanced_accuracy():
 def test_confidence_threshold_needs_good_and_bad_frames(error):
     with pytest.raises(ValueError, match="good and bad"):
         confidence_threshold(error, [0.5, 0.6])
+
+
+def test_error_tail_separates_a_few_gross_errors_from_the_bulk():
+    rng = np.random.default_rng(0)
+    offsets = np.repeat([-0.1, 0.0, 0.1], 40)
+    est = offsets + rng.normal(0, 0.005, offsets.size)
+    clean = error_tail(pd.DataFrame(dict(g=1, offset_m=offsets, estimate_m=est)), by=["g"]).iloc[0]
+    # normal scatter: the robust precision is the precision, give or take sampling
+    assert clean["robust_precision_mm"] == pytest.approx(clean["precision_mm"], rel=0.25)
+    assert clean["beyond_100mm"] == 0.0 and clean["beyond_200mm"] == 0.0
+    est[::20] += 0.25                                  # 6 frames of 120 a quarter of a metre off
+    tail = error_tail(pd.DataFrame(dict(g=1, offset_m=offsets, estimate_m=est)), by=["g"]).iloc[0]
+    assert tail["precision_mm"] > 4 * clean["precision_mm"]
+    assert tail["robust_precision_mm"] < 1.3 * clean["robust_precision_mm"]
+    assert tail["beyond_100mm"] == tail["beyond_200mm"] == pytest.approx(6 / 120)
+    assert tail["median_error_mm"] < 10.0
+
+
+def test_error_tail_rejects_missing_columns_and_bad_thresholds():
+    df = pd.DataFrame(dict(g=1, offset_m=[0.0, 0.0], estimate_m=[0.0, 0.001]))
+    with pytest.raises(ValueError, match="missing columns"):
+        error_tail(df.drop(columns="estimate_m"), by=["g"])
+    for bad in ((), (-5.0,), (float("nan"),)):
+        with pytest.raises(ValueError, match="gross_mm"):
+            error_tail(df, by=["g"], gross_mm=bad)
