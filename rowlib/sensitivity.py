@@ -401,14 +401,14 @@ def hist_peak_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 
                          workers=workers, progress=progress)
 
 
-def error_tails(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0, workers=None,
+def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
     of every crop, condition and variant.
 
-    The sizes are those of ``make check`` by default; ``per_offset=50,
-    step_m=0.01`` gives the full-size sweeps of ``make figures`` (from its
-    cache when it has run).
+    The sizes are those of ``make figures`` by default (the paper's), so the
+    sweeps come from its cache when it has run (seconds; about 20 minutes
+    otherwise); ``per_offset=12, step_m=0.02`` gives those of ``make check``.
     """
     from .check import paper_sweeps   # check builds on the experiments, as this module
 
@@ -449,11 +449,11 @@ def main(argv=None) -> int:
                                                  "its ceiling.")
     parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "tail", "plants", "confidence"),
                         default=None, help="run one analysis only")
-    checks = "pivots, yaw, window, peak, tail"    # the analyses that run the (reduced) check's sweeps
+    checks = "pivots, yaw, window, peak"          # the analyses that run the reduced check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
-    parser.add_argument("--workers", type=int, default=None, help=f"{checks}: processes (default: all cores)")
+    parser.add_argument("--workers", type=int, default=None, help=f"{checks}, tail: processes (default: all cores)")
     parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
     checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
@@ -466,8 +466,7 @@ def main(argv=None) -> int:
             _show(table, save_table(table, table_name, folder=args.out, index=False), t0, index=False)
     if args.only in (None, "tail"):
         t0 = time.perf_counter()
-        table = error_tails(per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
-                            progress=sys.stderr.isatty())
+        table = error_tails(workers=args.workers, progress=sys.stderr.isatty())   # the tables' full sizes
         _show(table, save_table(table, "beyond_error_tail", folder=args.out), t0)
     if args.only in (None, "plants"):
         t0 = time.perf_counter()
