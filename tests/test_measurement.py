@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from rowlib import Camera
+from helpers import ground_rows
+from rowlib import Camera, MultiBandHistogram, SingleHistogram
 from rowlib.measurement import (
     NO_PATTERN,
     Measurement,
@@ -133,3 +134,18 @@ def test_fold_histogram_ties_at_the_maximum_average_on_the_circle():
 def test_fold_histogram_rejects_an_unknown_peak():
     with pytest.raises(ValueError, match="peak"):
         fold_histogram(np.ones(8), 4.0, 0.0, peak="argmax")
+
+
+@pytest.mark.parametrize("peak", ["fundamental", "maximum"])
+@pytest.mark.parametrize("algorithm", [MultiBandHistogram, SingleHistogram])
+def test_both_peaks_recover_the_offset_of_ideal_rows(ideal, soy, algorithm, peak):
+    method = algorithm(ideal, soy, peak=peak)
+    for offset_m in (-0.15, 0.03, 0.15):
+        m = method.measure(ground_rows(ideal, soy.row_spacing_m, offset_m, distorted=False))
+        assert m.offset_m == pytest.approx(offset_m, abs=0.005)
+
+
+@pytest.mark.parametrize("algorithm", [MultiBandHistogram, SingleHistogram])
+def test_unknown_peak_raises_value_error_naming_peak(ideal, soy, algorithm):
+    with pytest.raises(ValueError, match="peak"):
+        algorithm(ideal, soy, peak="centroid")

@@ -93,15 +93,3 @@ def test_camera_and_crop_must_have_their_types(ideal, soy):
     with pytest.raises(TypeError, match="crop"):
         SingleHistogram(ideal, None)
 
-
-@pytest.mark.parametrize("peak", ["maximum", "fundamental"])
-def test_both_peaks_recover_the_offset_of_ideal_rows(ideal, soy, peak):
-    algorithm = SingleHistogram(ideal, soy, peak=peak)
-    for offset_m in (-0.15, 0.03, 0.15):
-        m = algorithm.measure(ground_rows(ideal, soy.row_spacing_m, offset_m, distorted=False))
-        assert m.offset_m == pytest.approx(offset_m, abs=0.005)
-
-
-def test_unknown_peak_raises_value_error_naming_peak(ideal, soy):
-    with pytest.raises(ValueError, match="peak"):
-        SingleHistogram(ideal, soy, peak="centroid")
