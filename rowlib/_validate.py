@@ -17,6 +17,7 @@ __all__ = [
     "check_finite",
     "check_positive",
     "check_fraction",
+    "check_int",
     "check_size",
 ]
 
@@ -94,6 +95,15 @@ def check_fraction(value, name: str) -> float:
     if not 0.0 <= value <= 1.0:
         raise ValueError(f"{name} must be in [0, 1], got {name}={value!r}")
     return value
+
+
+def check_int(value, name: str, low: int, why: str = "") -> int:
+    """Return ``value`` as an int, raising unless it is an integer (not a bool) >= ``low``;
+    ``why`` says in the message why the bound is what it is."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        because = f" ({why})" if why else ""
+        raise ValueError(f"{name} must be an int >= {low}{because}, got {name}={value!r}")
+    return int(value)
 
 
 def check_size(size, name: str = "size") -> tuple[int, int]:

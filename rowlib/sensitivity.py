@@ -53,7 +53,7 @@ from .camera import Camera
 from .experiments import VARIANTS, Sweep, _setup, run_sweeps
 from .metrics import error_tail
 from .results import TABLES_DIR, save_table
-from ._validate import check_finite
+from ._validate import check_finite, check_int
 from .segmentation import segment_lab
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
@@ -78,14 +78,20 @@ CONFIDENCE_SETTINGS = {
 }
 
 
-def _measure_frames(twin, tint, radius_ab, algorithms, offset_m, n_frames):
-    """Each algorithm's estimates on frames ``0 .. n_frames - 1`` of ``twin`` at ``offset_m``,
-    segmented as the sweeps segment them; returns (frame parameters, {variant: estimates array})."""
-    params, estimates = [], {v: [] for v, _ in algorithms}
+def _segmented_frames(twin, tint, radius_ab, offset_m, n_frames):
+    """Frames ``0 .. n_frames - 1`` of ``twin`` at ``offset_m`` and their masks, segmented as the
+    sweeps segment them: yields (frame, mask)."""
     for index in range(n_frames):
         frame = twin.render(offset_m, index=index)
+        yield frame, segment_lab(frame.rgb, target_ab=tint, radius_ab=radius_ab)
+
+
+def _measure_frames(twin, tint, radius_ab, algorithms, offset_m, n_frames):
+    """Each algorithm's estimates on frames ``0 .. n_frames - 1`` of ``twin`` at ``offset_m``
+    (:func:`_segmented_frames`); returns (frame parameters, {variant: estimates array})."""
+    params, estimates = [], {v: [] for v, _ in algorithms}
+    for frame, mask in _segmented_frames(twin, tint, radius_ab, offset_m, n_frames):
         params.append(frame.params)
-        mask = segment_lab(frame.rgb, target_ab=tint, radius_ab=radius_ab)
         for variant, algorithm in algorithms:
             estimates[variant].append(algorithm.measure(mask).offset_m)
     return params, {v: np.asarray(e) for v, e in estimates.items()}
@@ -109,9 +115,8 @@ def yaw_sensitivity(crop: str, condition: str = "weed_5", *, n_frames: int = 40,
         ``sd_mm`` (scatter of the estimates) and ``sd_without_yaw_mm`` (of
         the residuals of the fit: the scatter the yaw does not explain).
     """
-    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 3:
-        raise ValueError(f"n_frames must be an int >= 3 (a line fit needs a spread), got n_frames={n_frames!r}")
-    sweep = Sweep(crop, condition, (0.0,), per_offset=int(n_frames), seed=seed, variants=tuple(variants))
+    n_frames = check_int(n_frames, "n_frames", 3, "a line fit needs a spread")
+    sweep = Sweep(crop, condition, (0.0,), per_offset=n_frames, seed=seed, variants=tuple(variants))
     twin, tint, algorithms = _setup(sweep)
     params, estimates = _measure_frames(twin, tint, sweep.radius_ab, algorithms, 0.0, n_frames)
     t = np.tan(np.radians([p["yaw_deg"] for p in params]))
@@ -140,12 +145,11 @@ def plant_noise_scatter(crop: str, condition: str = "weed_5", *, offset_m: float
         estimates over the frames) and ``bias_mm`` (their mean minus the true
         offset).
     """
-    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 2:
-        raise ValueError(f"n_frames must be an int >= 2 (a scatter needs two frames), got n_frames={n_frames!r}")
+    n_frames = check_int(n_frames, "n_frames", 2, "a scatter needs two frames")
     settings = PLANT_NOISE_SETTINGS if settings is None else dict(settings)
     if not settings:
         raise ValueError("settings must name at least one twin")
-    sweep = Sweep(crop, condition, (float(offset_m),), per_offset=int(n_frames), seed=seed,
+    sweep = Sweep(crop, condition, (float(offset_m),), per_offset=n_frames, seed=seed,
                   variants=tuple(variants), vp_noise_deg=0.0)
     twin, tint, algorithms = _setup(sweep)
     rows = []
@@ -202,13 +206,12 @@ def pattern_confidence_ceiling(crop: str, condition: str = "weed_5", *, n_frames
         crop mask against the in-phase template, :func:`band_cover`, mean over
         the frames) and ``ceiling`` (Eq. (2) of the in-phase template itself).
     """
-    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
-        raise ValueError(f"n_frames must be an int >= 1, got n_frames={n_frames!r}")
+    n_frames = check_int(n_frames, "n_frames", 1)
     settings = CONFIDENCE_SETTINGS if settings is None else dict(settings)
     if not settings:
         raise ValueError("settings must name at least one twin")
     variant = next(v for v in VARIANTS if (v.algorithm, v.variant) == ("Pattern", "All Lines"))
-    sweep = Sweep(crop, condition, (0.0,), per_offset=max(int(n_frames), 2), seed=seed, variants=(variant,))
+    sweep = Sweep(crop, condition, (0.0,), per_offset=max(n_frames, 2), seed=seed, variants=(variant,))
     twin, tint, ((_, pattern),) = _setup(sweep)
     k = int(np.argmin(np.abs(pattern.offsets_m)))
     if pattern.offsets_m[k] != 0.0:
@@ -219,9 +222,7 @@ def pattern_confidence_ceiling(crop: str, condition: str = "weed_5", *, n_frames
     for label, changes in settings.items():
         render_twin = twin._with(**changes) if changes else twin
         conf, exact, fill, outside = [], [], [], []
-        for index in range(int(n_frames)):
-            frame = render_twin.render(0.0, index=index)
-            mask = segment_lab(frame.rgb, target_ab=tint, radius_ab=sweep.radius_ab)
+        for frame, mask in _segmented_frames(render_twin, tint, sweep.radius_ab, 0.0, n_frames):
             conf.append(pattern.measure(mask).confidence)
             exact.append(pattern.measure(frame.mask_crop).confidence)
             f, o = band_cover(frame.mask_crop, band)

@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from ._validate import check_int
 from .camera import Camera
 from .crop import Crop
 from .fastpath import FastGuidance
@@ -80,9 +81,8 @@ def _check_timing_args(frames, warmup, repeats):
     frames = list(frames)
     if not frames:
         raise ValueError("frames must not be empty")
-    for name, val, low in (("warmup", warmup, 0), ("repeats", repeats, 1)):
-        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
-            raise ValueError(f"{name} must be an int >= {low}, got {name}={val!r}")
+    check_int(warmup, "warmup", 0)
+    check_int(repeats, "repeats", 1)
     return frames
 
 

@@ -45,7 +45,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import check_finite, check_fraction, check_non_negative
+from ._validate import check_finite, check_fraction, check_int, check_non_negative
 from .camera import Camera
 from .crop import Crop
 from .segmentation import target_tint
@@ -228,9 +228,7 @@ class FieldTwin:
         if plants not in PLANT_MODELS:
             raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={plants!r}")
         self.plants = plants
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be a non-negative int, got seed={seed!r}")
-        self.seed = int(seed)
+        self.seed = check_int(seed, "seed", 0)
         self.plants_dir = Path(plants_dir) if plants_dir is not None else PLANTS_DIR
         self.mirrored_plants = bool(mirrored_plants)
         self._plants = load_sprite_set(str(self.plants_dir / crop.name))
@@ -301,8 +299,7 @@ class FieldTwin:
         TwinImage
         """
         offset_m = check_finite(offset_m, "offset_m")
-        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
-            raise ValueError(f"index must be a non-negative int, got index={index!r}")
+        index = check_int(index, "index", 0)
         rng = self.rng_for(offset_m, index)
         crop = self.crop
         ch, cw = self._canvas_size
@@ -383,8 +380,7 @@ class FieldTwin:
         the cover of the image pixels by their ground distance to the nearest
         sowing line, in 1 cm bins, and where it falls below one half.
         """
-        if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
-            raise ValueError(f"n_frames must be an int >= 1, got n_frames={n_frames!r}")
+        n_frames = check_int(n_frames, "n_frames", 1)
         calib = self._with(weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0, shading=False)
         h, w = self.camera.size
         uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
@@ -409,8 +405,7 @@ class FieldTwin:
         offsets = np.atleast_1d(np.asarray(offsets_m, dtype=float))
         if offsets.ndim != 1 or not np.isfinite(offsets).all():
             raise ValueError(f"offsets_m must be a 1-D array of finite numbers, got {offsets_m!r}")
-        if isinstance(per_offset, bool) or not isinstance(per_offset, (int, np.integer)) or per_offset < 1:
-            raise ValueError(f"per_offset must be a positive int, got per_offset={per_offset!r}")
+        per_offset = check_int(per_offset, "per_offset", 1)
         for off in offsets:
             for k in range(per_offset):
                 yield self.render(float(off), index=k)
