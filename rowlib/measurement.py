@@ -116,12 +116,12 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None, peak:
         mean_hist = np.where(counts > 0, sums / np.where(counts > 0, counts, 1), np.nan)
     if np.all(np.isnan(mean_hist)):
         return mean_hist, 0.0
-    ok = ~np.isnan(mean_hist)
     if peak == "maximum":
         top = np.flatnonzero(mean_hist == np.nanmax(mean_hist))
         angle = 2 * np.pi * (top + 0.5) / n_bins
         h = np.ones(top.size)
     else:
+        ok = ~np.isnan(mean_hist)
         angle = 2 * np.pi * (np.flatnonzero(ok) + 0.5) / n_bins
         h = mean_hist[ok]
     z = np.sum(h * np.exp(1j * angle))

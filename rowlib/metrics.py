@@ -69,10 +69,7 @@ def summarize(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant")
             confidence=float(g["confidence"].mean()),
             n_images=int(len(g)),
         )
-    out = pd.DataFrame.from_dict(rows, orient="index")
-    out.index = pd.MultiIndex.from_tuples(out.index, names=list(by)) if len(by) > 1 else pd.Index(
-        [k[0] if isinstance(k, tuple) else k for k in out.index], name=by[0])
-    return out[list(METRICS)]
+    return _by_group(rows, by)[list(METRICS)]
 
 
 def error_tail(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant"), *,
@@ -118,6 +115,11 @@ def error_tail(df: pd.DataFrame, by=("crop", "condition", "algorithm", "variant"
                    median_error_mm=float(err_mm.median()), p90_error_mm=float(err_mm.quantile(0.9)))
         row |= {f"beyond_{g_mm:g}mm": float((err_mm > g_mm).mean()) for g_mm in gross}
         rows[key] = row
+    return _by_group(rows, by)
+
+
+def _by_group(rows: dict, by) -> pd.DataFrame:
+    """A frame of ``{group key: row dict}``, indexed by the ``by`` columns."""
     out = pd.DataFrame.from_dict(rows, orient="index")
     out.index = pd.MultiIndex.from_tuples(out.index, names=list(by)) if len(by) > 1 else pd.Index(
         [k[0] if isinstance(k, tuple) else k for k in out.index], name=by[0])
