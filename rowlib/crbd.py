@@ -58,6 +58,7 @@ __all__ = [
     "list_images",
     "read_image",
     "read_ground_truth",
+    "row_phase",
     "read_rows",
     "write_rows",
     "read_classification",
@@ -236,6 +237,31 @@ def read_ground_truth(path, *, height_px: int = IMAGE_SIZE[0]) -> GroundTruth:
     if not np.isfinite(a).all() or (a[:, 1] <= 0).any():
         raise CrbdError(f"{path}: c_v must be finite and d_v > 0 on every line")
     return GroundTruth(v0=height_px - len(a), c_px=a[:, 0].copy(), d_px=a[:, 1].copy())
+
+
+def row_phase(gt: GroundTruth, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:
+    """Where each pixel lies across the ground-truth rows, in row spacings.
+
+    On image row v, ``(x - x_v) / d_v`` taken modulo 1 into [-0.5, 0.5), with
+    x_v the central ground-truth row and d_v the spacing there: 0 on a crop
+    row, -0.5 midway between two. NaN on the rows above ``gt.v0``.
+
+    Examples
+    --------
+    >>> gt = GroundTruth(v0=1, c_px=np.array([0.0]), d_px=np.array([80.0]))
+    >>> ph = row_phase(gt, height_px=2)
+    >>> bool(np.isnan(ph[0]).all()), float(ph[1, 160]), float(ph[1, 200]), float(ph[1, 240])
+    (True, 0.0, -0.5, 0.0)
+    """
+    height_px = int(height_px)
+    if gt.v0 < 0 or gt.v0 + len(gt.c_px) != height_px:
+        raise ValueError(f"ground truth covers image rows {gt.v0}..{gt.v0 + len(gt.c_px) - 1}, "
+                         f"not the end of an image of height_px={height_px}")
+    x = np.arange(gt.width_px, dtype=float)
+    phase = np.full((height_px, gt.width_px), np.nan)
+    rel = (x[None, :] - (gt.width_px / 2 + gt.c_px[:, None])) / gt.d_px[:, None]
+    phase[gt.v0:] = np.mod(rel + 0.5, 1.0) - 0.5
+    return phase
 
 
 def read_rows(path, *, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:

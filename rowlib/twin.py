@@ -432,6 +432,28 @@ class FieldTwin:
                 out.append(np.stack([u[keep], v[keep]], axis=1))
         return out
 
+    def row_phase(self, offset_m: float, yaw_deg: float = 0.0) -> np.ndarray:
+        """Where each captured pixel's ground point lies across the rows, in row spacings.
+
+        0 on a sowing line, -0.5 (the same as +0.5) midway between two rows;
+        NaN where the pixel sees no ground (above the horizon). The rows are
+        those of :meth:`row_lines` for the same ``offset_m`` and ``yaw_deg``
+        (a frame's yaw is ``frame.params["yaw_deg"]``), so the phase of a
+        rendered frame follows its rows exactly, lens distortion included.
+
+        Returns
+        -------
+        phase : (H, W) float ndarray, values in [-0.5, 0.5)
+        """
+        offset_m = check_finite(offset_m, "offset_m")
+        yaw_deg = check_finite(yaw_deg, "yaw_deg")
+        h, w = self.camera.size
+        uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+        X, Y = self.camera.image_to_ground(uu, vv, distorted=self.distorted)
+        x = X - offset_m - math.tan(math.radians(yaw_deg)) * (Y - self._pivot_y)
+        # sowing lines at x = (k + 1/2) s: x / s - 1/2 is an integer there
+        return np.mod(x / self.crop.row_spacing_m, 1.0) - 0.5
+
     # ------------------------------------------------------------------ drawing
     def _soil(self, rng):
         ch, cw = self._canvas_size

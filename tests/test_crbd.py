@@ -119,6 +119,21 @@ def test_rows_round_trip(tmp_path):
     assert len(lines) == 240 and len(lines[0].split("\t")) >= 3
 
 
+def test_row_phase_follows_the_ground_truth_rows():
+    v = np.arange(40, 240)
+    gt = GroundTruth(v0=40, c_px=np.round(0.1 * (v - 140)), d_px=np.round(30 + 0.25 * v))  # integer row positions
+    phase = crbd.row_phase(gt)
+    assert phase.shape == (240, 320) and np.isnan(phase[:40]).all() and np.isfinite(phase[40:]).all()
+    for i in (-2, -1, 0, 1, 2):
+        x = gt.row_x(i)
+        inside = (x >= 0) & (x <= 319)
+        assert np.abs(phase[v[inside], x[inside].astype(int)]).max() < 1e-9
+    midway = np.round(gt.row_x(0) + gt.d_px / 2).astype(int)
+    assert np.abs(np.abs(phase[v, midway]) - 0.5).max() <= 0.5 / 30 + 1e-9     # within half a pixel of -0.5
+    with pytest.raises(ValueError, match="height_px=200"):
+        crbd.row_phase(gt, height_px=200)
+
+
 def test_list_images_mixed_case(tmp_path):
     for name in ("crop_row_001.JPG", "crop_row_010.jpg", "notes.txt"):
         (tmp_path / name).write_bytes(b"x")

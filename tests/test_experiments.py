@@ -13,9 +13,11 @@ import pandas as pd
 import pytest
 
 import rowlib.experiments as ex
+from rowlib.crbd import DEFAULT_CRBD_DIR
 from rowlib import Camera, Crop, FieldTwin
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, ground_yaw_for_image_angle, hist_window_whatif,
+from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile, profile_shape, profile_summary,
+                                row_profiles, ground_yaw_for_image_angle, hist_window_whatif,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
                                 whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity)
 from rowlib.multiband import MultiBandHistogram
@@ -280,6 +282,57 @@ def test_pattern_confidence_ceiling_table_and_errors():
         pattern_confidence_ceiling("soybean", n_frames=0)
     with pytest.raises(ValueError, match="settings"):
         pattern_confidence_ceiling("soybean", n_frames=1, settings={})
+
+
+def test_folded_profile_bins_the_cover_by_phase():
+    phase = np.tile(np.linspace(-0.5, 0.5, 40, endpoint=False), (3, 1))
+    mask = np.abs(phase) < 0.1
+    profile = folded_profile(mask, phase, n_bins=10)
+    assert profile.tolist() == [0, 0, 0, 0, 1, 1, 0, 0, 0, 0]
+    phase[0] = np.nan                                   # ignored pixels
+    assert np.array_equal(folded_profile(~mask, phase, n_bins=10), 1 - profile)
+    with pytest.raises(ValueError, match="n_bins must be even"):
+        folded_profile(mask, phase, n_bins=9)
+    with pytest.raises(ValueError, match="bins hold no pixel"):
+        folded_profile(mask, phase, n_bins=80)
+    with pytest.raises(ValueError, match="mask must be a bool"):
+        folded_profile(mask.astype(np.uint8), phase)
+    with pytest.raises(ValueError, match="no finite value"):
+        folded_profile(mask, np.full(phase.shape, np.nan))
+    with pytest.raises(ValueError, match=r"\[-0.5, 0.5\)"):
+        folded_profile(mask, phase + 0.6, n_bins=10)
+
+
+def test_profile_shape_tells_a_sharp_band_from_a_spread_crop():
+    centres = (np.arange(200) + 0.5) / 200 - 0.5
+    box = (np.abs(centres) < 0.1).astype(float)
+    sharp = profile_shape(0.2 + 0.5 * box)              # a floor and a half-filled band: the same widths
+    assert sharp["width50"] == pytest.approx(0.1) and sharp["tail_ratio"] == pytest.approx(1.8)
+    assert sharp["floor_cover"] == pytest.approx(0.2) and sharp["line_cover"] == pytest.approx(0.7)
+    spread = profile_shape(np.exp(-0.5 * (centres / 0.05) ** 2))
+    assert spread["width50"] == pytest.approx(2 * 0.6745 * 0.05, rel=0.02)
+    assert spread["tail_ratio"] == pytest.approx(1.6449 / 0.6745, rel=0.02)
+    with pytest.raises(ValueError, match="flat"):
+        profile_shape(np.full(10, 0.3))
+    with pytest.raises(ValueError, match="even number"):
+        profile_shape(np.ones(5))
+
+
+@pytest.mark.skipif(not (DEFAULT_CRBD_DIR / "Images").is_dir(),
+                    reason=f"CRBD tuning split not found at {DEFAULT_CRBD_DIR} (not bundled with rowlib)")
+def test_row_profiles_of_real_and_twin_rows():
+    profiles = row_profiles(n_frames=2, n_bins=50)
+    assert set(profiles) == {("CRBD", "ExG above local mean"), ("CRBD", "ExG Otsu"), ("twin maize", "segmented"),
+                             ("twin maize", "crop mask"), ("twin soybean", "segmented"), ("twin soybean", "crop mask")}
+    assert profiles[("CRBD", "ExG Otsu")].shape == (56, 50) and profiles[("twin maize", "segmented")].shape == (2, 50)
+    table = profile_summary(profiles)
+    assert list(table.columns) == ["n_images", "line_cover", "floor_cover", "width50", "width90", "tail_ratio",
+                                   "tail_ratio_q25", "tail_ratio_q75"]
+    # the twin's exact crop mask fills its rows and leaves the midway between them nearly bare
+    exact = profiles[("twin soybean", "crop mask")]
+    assert exact[:, 24:26].min() > 0.9 and exact[:, [0, -1]].max() < 0.05
+    with pytest.raises(ValueError, match="at least one"):
+        profile_summary({})
 
 
 @pytest.mark.parametrize("image_angle_deg", [2.0, 5.0, 12.0])

@@ -237,3 +237,24 @@ def test_row_width_is_the_xnor_best_template_width(cam, crop):
 def test_row_width_rejects_bad_frame_counts(cam, n_frames):
     with pytest.raises(ValueError, match="n_frames"):
         FieldTwin(cam, Crop.soybean()).row_width_m(n_frames=n_frames)
+
+
+@pytest.mark.parametrize("distorted", [False, True])
+def test_row_phase_is_zero_on_the_drawn_rows_and_half_between(cam, distorted):
+    twin = FieldTwin(cam if distorted else cam.without_distortion(), Crop.soybean(), distorted=distorted, seed=0)
+    phase = twin.row_phase(0.07, -4.0)
+    assert phase.shape == (240, 320) and np.isfinite(phase).all()
+    assert (phase >= -0.5).all() and (phase < 0.5).all()
+    for line in twin.row_lines(0.07, -4.0):
+        u, v = line[:, 0], line[:, 1]
+        # bilinear sampling of the phase at the line's sub-pixel points (away from the wrap at +-0.5)
+        u0, v0 = np.floor(u).astype(int).clip(0, 318), np.floor(v).astype(int).clip(0, 238)
+        fu, fv = u - u0, v - v0
+        sample = ((1 - fu) * (1 - fv) * phase[v0, u0] + fu * (1 - fv) * phase[v0, u0 + 1]
+                  + (1 - fu) * fv * phase[v0 + 1, u0] + fu * fv * phase[v0 + 1, u0 + 1])
+        assert np.abs(sample).max() < 0.01
+    # the crop lies around phase 0 and the inter-row centres at -0.5 carry none of it
+    frame = FieldTwin(twin.camera, Crop.soybean(), distorted=distorted, weed_cover=0.0, vp_noise_deg=0.0, seed=0).render(0.07)
+    assert np.abs(phase[frame.mask_crop]).mean() < 0.2 < np.abs(phase[~frame.mask_crop]).mean()
+    with pytest.raises(ValueError, match="yaw_deg"):
+        twin.row_phase(0.0, float("nan"))
