@@ -181,6 +181,10 @@ class Camera:
         """The same camera with an ideal lens."""
         return dataclasses.replace(self, dist=(0.0,) * 5)
 
+    def with_distortion(self, dist) -> "Camera":
+        """The same camera with the lens distortion ``dist`` (k1, k2, p1, p2, k3), OpenCV order."""
+        return dataclasses.replace(self, dist=dist)
+
     # ------------------------------------------------------------------ intrinsics
     @property
     def height(self) -> int:

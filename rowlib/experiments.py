@@ -164,6 +164,7 @@ class Sweep:
     radius_ab: tuple = WIDE_RADIUS_AB
     plants: str = "flat"
     yaw_pivot_m: float | None = None    # None: the twin's default (the image centre's ground point)
+    lens_dist: tuple | None = None      # (k1, k2, p1, p2, k3); None: Camera.paper()'s lens (PAPER_DIST)
 
     def __post_init__(self):
         if self.condition not in CONDITIONS:
@@ -174,6 +175,8 @@ class Sweep:
         if isinstance(self.per_offset, bool) or not isinstance(self.per_offset, int) or self.per_offset < 2:
             raise ValueError(f"per_offset must be an int >= 2 (precision needs a spread), got {self.per_offset!r}")
         object.__setattr__(self, "offsets_m", tuple(float(o) for o in self.offsets_m))
+        if self.lens_dist is not None:       # the camera checks the values; a tuple keeps the key stable
+            object.__setattr__(self, "lens_dist", Camera.paper().with_distortion(self.lens_dist).dist)
         if not self.offsets_m:
             raise ValueError("offsets_m must not be empty")
 
@@ -204,6 +207,8 @@ def code_fingerprint() -> str:
 def _setup(sweep: Sweep):
     """Twin, target tint and algorithms of a sweep (built once per process)."""
     camera = Camera.paper().resized(sweep.size)
+    if sweep.lens_dist is not None:
+        camera = camera.with_distortion(sweep.lens_dist)
     crop = Crop.by_name(sweep.crop)
     cond = CONDITIONS[sweep.condition]
     twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,

@@ -18,7 +18,8 @@ windows of the single histogram that reach farther than its default, which is
 centred on the pivot (``beyond_hist_window.csv``); :func:`hist_peak_whatif`
 lets both histogram methods read the rows at the bin of the folded maximum,
 as the paper words it, instead of the phase of the fundamental
-(``beyond_hist_peak.csv``).
+(``beyond_hist_peak.csv``); :func:`lens_whatif` gives the camera an ideal lens
+or one twice as strong as the default (``beyond_lens.csv``).
 
 :func:`plant_noise_scatter` looks at the scatter that remains without any yaw:
 every method follows the frame-to-frame wander of the crop's own lateral
@@ -54,8 +55,8 @@ import time
 import numpy as np
 import pandas as pd
 
-from .camera import Camera
-from .experiments import VARIANTS, Sweep, _setup, run_sweeps
+from .camera import PAPER_DIST, Camera
+from .experiments import SERIES, VARIANTS, Sweep, _setup, run_sweeps
 from .metrics import error_tail
 from .results import TABLES_DIR, save_table
 from ._validate import check_finite, check_int
@@ -64,7 +65,8 @@ from .segmentation import segment_lab
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
            "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif", "error_tails",
-           "folded_profile", "profile_shape", "LINE_HALF_WIDTH", "row_profiles", "profile_summary"]
+           "folded_profile", "profile_shape", "LINE_HALF_WIDTH", "row_profiles", "profile_summary",
+           "whatif_lenses", "lens_whatif"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -551,6 +553,41 @@ def hist_peak_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 
                          workers=workers, progress=progress)
 
 
+def whatif_lenses() -> dict:
+    """Candidate lenses, label -> (k1, k2, p1, p2, k3) (None: :data:`~rowlib.camera.PAPER_DIST`).
+
+    The paper names its lens (C-mount, 6 mm, 45 x 60 degrees) but not its
+    distortion. An ideal lens, the default and a lens twice as strong (the
+    image corner 23 % towards the centre instead of 11 %, still one-to-one
+    over the image) bracket what such a lens can be.
+    """
+    k1, k2 = PAPER_DIST[:2]
+    return {"ideal lens": (0.0,) * 5, "default": None, "twice the default": (2 * k1, 2 * k2, 0.0, 0.0, 0.0)}
+
+
+def lens_whatif(lenses: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with other lens distortions (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, once per lens of ``lenses`` (label ->
+    ``lens_dist`` of :class:`~rowlib.experiments.Sweep`, None: the default;
+    :func:`whatif_lenses` by default). The twin distorts its frames with that
+    lens and every method knows it (the pattern templates, the "No Dist."
+    corrections), as a calibrated user's would. The table's first columns are
+    ``lens`` and ``k1``, its last ``hists_with_dist_weed_mm_maize`` and
+    ``..._soybean``: the mean precision of the multiple-band histograms on
+    the distorted frames over the weed columns (Tables 1 and 3), the method a
+    stronger lens should hurt most.
+    """
+    lenses = whatif_lenses() if lenses is None else dict(lenses)
+    if not lenses:
+        raise ValueError("lenses must name at least one lens")
+    cases = {label: (PAPER_DIST[0] if d is None else Camera.paper().with_distortion(d).dist[0], dict(lens_dist=d))
+             for label, d in lenses.items()}
+    return _check_whatif("lens", "k1", cases, extra=_hists_with_dist_weed_mm, per_offset=per_offset, step_m=step_m,
+                         seed=seed, workers=workers, progress=progress)
+
+
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
@@ -567,8 +604,11 @@ def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, wo
     return error_tail(rows)
 
 
-def _check_whatif(label_column, parameter, cases, **run) -> pd.DataFrame:
-    """The reduced check once per case: label -> (value of ``parameter``, keyword arguments of the run)."""
+def _check_whatif(label_column, parameter, cases, *, extra=None, **run) -> pd.DataFrame:
+    """The reduced check once per case: label -> (value of ``parameter``, keyword arguments of the run).
+
+    ``extra``, if given, maps each case's summary to more columns of its row.
+    """
     from .check import check_report, reproduce_summary   # check builds on the experiments, as this module
 
     rows = []
@@ -580,8 +620,20 @@ def _check_whatif(label_column, parameter, cases, **run) -> pd.DataFrame:
         row |= {f"table_{int(t)}": frac for t, frac in sorted(verdict["per_table"].items(), key=lambda kv: int(kv[0]))}
         row |= {name: bool(ok) for name, ok in zip(claims["algorithm"], claims["ok"])}
         row["passed"] = verdict["passed"]
+        if extra is not None:
+            row |= extra(summary)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _hists_with_dist_weed_mm(summary: pd.DataFrame) -> dict:
+    """Mean precision (mm) of Hists/With Dist. over the weed columns of Tables 1 and 3, per crop."""
+    out = {}
+    for crop in ("maize", "soybean"):
+        cells = [summary.loc[(crop, cond, "Hists", "With Dist."), "precision_mm"] for cond in SERIES["weed"]
+                 if (crop, cond, "Hists", "With Dist.") in summary.index]
+        out[f"hists_with_dist_weed_mm_{crop}"] = float(np.mean(cells)) if cells else float("nan")
+    return out
 
 
 def _show(table, out, t0, *, index=True):
@@ -594,12 +646,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
                                                  "about other points, with smaller yaws, with other bird's-eye "
-                                                 "windows and with the histograms' literal maximum; the scatter the "
+                                                 "windows, with the histograms' literal maximum and with other "
+                                                 "lenses; the scatter the "
                                                  "plants' own noise makes; the pattern method's confidence against "
                                                  "its ceiling.")
-    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "tail", "plants", "confidence"),
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "tail", "plants", "confidence"),
                         default=None, help="run one analysis only")
-    checks = "pivots, yaw, window, peak"          # the analyses that run the reduced check
+    checks = "pivots, yaw, window, peak, lens"    # the analyses that run the reduced check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -607,7 +660,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
     checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
-              "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak")}
+              "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak"),
+              "lens": (lens_whatif, "beyond_lens")}
     for name, (whatif, table_name) in checks.items():
         if args.only in (None, name):
             t0 = time.perf_counter()

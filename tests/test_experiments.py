@@ -12,12 +12,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import rowlib.camera
 import rowlib.experiments as ex
 from rowlib.crbd import DEFAULT_CRBD_DIR
 from rowlib import Camera, Crop, FieldTwin
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
 from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile, profile_shape, profile_summary,
-                                row_profiles, ground_yaw_for_image_angle, hist_window_whatif,
+                                row_profiles, ground_yaw_for_image_angle, hist_window_whatif, lens_whatif,
+                                whatif_lenses,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
                                 whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity)
 from rowlib.multiband import MultiBandHistogram
@@ -377,6 +379,30 @@ def test_whatif_hist_windows_reach_farther_than_the_default():
         hist_window_whatif({})
     with pytest.raises(ValueError, match="y_far_m"):
         hist_window_whatif({"too near": 0.3})
+
+
+def test_sweep_lens_reaches_the_twin_and_the_algorithms():
+    lenses = whatif_lenses()
+    assert lenses["default"] is None and lenses["ideal lens"] == (0.0,) * 5
+    assert lenses["twice the default"][:2] == tuple(2 * k for k in rowlib.camera.PAPER_DIST[:2])
+    ideal = Sweep("soybean", "weed_5", (0.0,), per_offset=2, lens_dist=[0, 0, 0, 0, 0])
+    assert ideal.lens_dist == (0.0,) * 5                       # normalised: the cache key does not see a list
+    default = Sweep("soybean", "weed_5", (0.0,), per_offset=2)
+    assert ideal.key(0.0) != default.key(0.0)
+    twin, _, algorithms = ex._setup(ideal)
+    assert twin.camera.dist == (0.0,) * 5 and all(a.camera.dist == (0.0,) * 5 for _, a in algorithms)
+    assert ex._setup(default)[0].camera.dist == rowlib.camera.PAPER_DIST
+    # the rows the ideal lens draws are straight, the default's bend at the borders
+    def bend_px(line):
+        return np.abs(np.polyval(np.polyfit(line[:, 1], line[:, 0], 1), line[:, 1]) - line[:, 0]).max()
+    assert max(bend_px(line) for line in twin.row_lines(0.0)) < 1e-6
+    assert max(bend_px(line) for line in ex._setup(default)[0].row_lines(0.0)) > 1.0
+    with pytest.raises(ValueError, match="dist"):
+        Sweep("soybean", "weed_5", (0.0,), per_offset=2, lens_dist=(0.1, float("nan"), 0, 0, 0))
+    with pytest.raises(ValueError, match="dist"):
+        Sweep("soybean", "weed_5", (0.0,), per_offset=2, lens_dist=(0.1, 0.0))
+    with pytest.raises(ValueError, match="lenses"):
+        lens_whatif({})
 
 
 @pytest.mark.parametrize("algorithm", ["Hists", "Hist"])
