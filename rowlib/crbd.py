@@ -57,6 +57,7 @@ __all__ = [
     "image_number",
     "list_images",
     "read_image",
+    "ground_truth_path",
     "read_ground_truth",
     "row_phase",
     "read_rows",
@@ -197,6 +198,15 @@ def read_image(path) -> np.ndarray:
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
+def ground_truth_path(gt_dir, number: int) -> Path:
+    """The ground-truth file ``crop_row_NNN.crp`` of image ``number`` in ``gt_dir``.
+
+    >>> ground_truth_path("GT", 7).as_posix()
+    'GT/crop_row_007.crp'
+    """
+    return Path(gt_dir) / f"crop_row_{int(number):03d}.crp"
+
+
 def read_ground_truth(path, *, height_px: int = IMAGE_SIZE[0]) -> GroundTruth:
     """Parse a CRBD ground-truth file ``crop_row_NNN.crp``.
 
@@ -259,7 +269,7 @@ def row_phase(gt: GroundTruth, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:
                          f"not the end of an image of height_px={height_px}")
     x = np.arange(gt.width_px, dtype=float)
     phase = np.full((height_px, gt.width_px), np.nan)
-    rel = (x[None, :] - (gt.width_px / 2 + gt.c_px[:, None])) / gt.d_px[:, None]
+    rel = (x[None, :] - gt.row_x(0)[:, None]) / gt.d_px[:, None]
     phase[gt.v0:] = np.mod(rel + 0.5, 1.0) - 0.5
     return phase
 
@@ -544,7 +554,7 @@ def score_folder(pred_dir, gt_dir, *, sigma: float = 0.1, suffixes=(".txt", ".tm
         raise CrbdError(f"no result file (crop_row_NNN.txt) in pred_dir={str(pred_dir)!r}")
     scores = {}
     for n in sorted(preds):
-        gt_path = gt_dir / f"crop_row_{n:03d}.crp"
+        gt_path = ground_truth_path(gt_dir, n)
         if not gt_path.is_file():
             raise CrbdError(f"missing ground truth for image {n}: {str(gt_path)!r}")
         scores[n] = crda(read_rows(preds[n]), read_ground_truth(gt_path), sigma=sigma)
@@ -611,7 +621,7 @@ def evaluate(crbd_dir=None, *, progress=None, **fit_kwargs):
         t0 = time.perf_counter()
         fit, _ = fit_image(rgb, **fit_kwargs)
         dt = time.perf_counter() - t0
-        gt = read_ground_truth(root / "GT" / f"crop_row_{n:03d}.crp", height_px=rgb.shape[0])
+        gt = read_ground_truth(ground_truth_path(root / "GT", n), height_px=rgb.shape[0])
         tmg = root / "TMGEM" / f"crop_row_{n:03d}.tmg"
         xv, vv = fit.vanishing_point
         rows.append(

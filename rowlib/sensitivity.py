@@ -345,7 +345,7 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
     real = {"ExG above local mean": [], "ExG Otsu": []}
     for number, path in images.items():
         rgb = crbd.read_image(path)
-        phase = crbd.row_phase(crbd.read_ground_truth(root / "GT" / f"crop_row_{number:03d}.crp"))
+        phase = crbd.row_phase(crbd.read_ground_truth(crbd.ground_truth_path(root / "GT", number)))
         real["ExG above local mean"].append(folded_profile(crbd.segment_crbd(rgb), phase, n_bins=n_bins))
         real["ExG Otsu"].append(folded_profile(segment_index(excess_green(rgb)), phase, n_bins=n_bins))
     profiles = {("CRBD", mask): np.array(rows) for mask, rows in real.items()}
@@ -582,8 +582,7 @@ def lens_whatif(lenses: dict | None = None, *, per_offset: int = 12, step_m: flo
     lenses = whatif_lenses() if lenses is None else dict(lenses)
     if not lenses:
         raise ValueError("lenses must name at least one lens")
-    cases = {label: (PAPER_DIST[0] if d is None else Camera.paper().with_distortion(d).dist[0], dict(lens_dist=d))
-             for label, d in lenses.items()}
+    cases = {label: (PAPER_DIST[0] if d is None else d[0], dict(lens_dist=d)) for label, d in lenses.items()}
     return _check_whatif("lens", "k1", cases, extra=_hists_with_dist_weed_mm, per_offset=per_offset, step_m=step_m,
                          seed=seed, workers=workers, progress=progress)
 
