@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import cv2
@@ -382,9 +382,7 @@ class FieldTwin:
         """
         n_frames = check_int(n_frames, "n_frames", 1)
         calib = self._with(weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0, shading=False)
-        h, w = self.camera.size
-        uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-        X, _ = self.camera.image_to_ground(uu, vv, distorted=self.distorted)
+        X, _ = self._captured_ground
         d = self.crop.distance_to_rows_m(X)
         ok = np.isfinite(d)
         edges = np.arange(0.0, self.crop.row_spacing_m / 2 + 0.01, 0.01)
@@ -432,6 +430,13 @@ class FieldTwin:
                 out.append(np.stack([u[keep], v[keep]], axis=1))
         return out
 
+    @cached_property
+    def _captured_ground(self):
+        """Ground (X, Y), metres, of every pixel of the captured image: two (H, W) arrays, NaN above the horizon."""
+        h, w = self.camera.size
+        uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+        return self.camera.image_to_ground(uu, vv, distorted=self.distorted)
+
     def row_phase(self, offset_m: float, yaw_deg: float = 0.0) -> np.ndarray:
         """Where each captured pixel's ground point lies across the rows, in row spacings.
 
@@ -447,9 +452,7 @@ class FieldTwin:
         """
         offset_m = check_finite(offset_m, "offset_m")
         yaw_deg = check_finite(yaw_deg, "yaw_deg")
-        h, w = self.camera.size
-        uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-        X, Y = self.camera.image_to_ground(uu, vv, distorted=self.distorted)
+        X, Y = self._captured_ground
         x = X - offset_m - math.tan(math.radians(yaw_deg)) * (Y - self._pivot_y)
         # sowing lines at x = (k + 1/2) s: x / s - 1/2 is an integer there
         return np.mod(x / self.crop.row_spacing_m, 1.0) - 0.5
