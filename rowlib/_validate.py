@@ -18,6 +18,7 @@ __all__ = [
     "check_positive",
     "check_fraction",
     "check_int",
+    "check_choice",
     "check_size",
 ]
 
@@ -104,6 +105,13 @@ def check_int(value, name: str, low: int, why: str = "") -> int:
         because = f" ({why})" if why else ""
         raise ValueError(f"{name} must be an int >= {low}{because}, got {name}={value!r}")
     return int(value)
+
+
+def check_choice(value, name: str, choices):
+    """Return ``value``, raising unless it is one of ``choices`` (shown as given in the message)."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {name}={value!r}")
+    return value
 
 
 def check_size(size, name: str = "size") -> tuple[int, int]:

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ._validate import check_choice
 from .camera import Camera
 from .crop import Crop
 from .multiband import MultiBandHistogram
@@ -120,8 +121,7 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "
     twin as a user measures the rows; the crop's plant width when omitted).
     """
     opts = dict(variant.options)
-    if plants not in PLANT_MODELS:
-        raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={plants!r}")
+    check_choice(plants, "plants", PLANT_MODELS)
     if variant.algorithm in ("Hists", "Hist"):
         if variant.variant not in ("With Dist.", "No Dist."):
             raise ValueError(f"unknown histogram variant {variant.variant!r}")
@@ -167,11 +167,9 @@ class Sweep:
     lens_dist: tuple | None = None      # (k1, k2, p1, p2, k3); None: Camera.paper()'s lens (PAPER_DIST)
 
     def __post_init__(self):
-        if self.condition not in CONDITIONS:
-            raise ValueError(f"condition must be one of {sorted(CONDITIONS)}, got {self.condition!r}")
+        check_choice(self.condition, "condition", sorted(CONDITIONS))
         Crop.by_name(self.crop)
-        if self.plants not in PLANT_MODELS:
-            raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={self.plants!r}")
+        check_choice(self.plants, "plants", PLANT_MODELS)
         if isinstance(self.per_offset, bool) or not isinstance(self.per_offset, int) or self.per_offset < 2:
             raise ValueError(f"per_offset must be an int >= 2 (precision needs a spread), got {self.per_offset!r}")
         object.__setattr__(self, "offsets_m", tuple(float(o) for o in self.offsets_m))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validate import check_rgb
+from ._validate import check_choice, check_rgb
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement
@@ -58,8 +58,7 @@ class Guidance:
 
     def __init__(self, camera: Camera, crop: Crop, *, method: str = "pattern", lines=20,
                  undistort: bool = False, target_ab=None, radius_ab=DEFAULT_RADIUS_AB, **options):
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got method={method!r}")
+        check_choice(method, "method", METHODS)
         self.camera, self.crop, self.method = camera, crop, method
         self.target_ab, self.radius_ab = target_ab, radius_ab
         if method == "pattern":

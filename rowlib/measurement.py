@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import check_mask
+from ._validate import check_choice, check_mask
 
 __all__ = ["Measurement", "NO_PATTERN", "PEAKS", "fold_histogram", "wrap_phase", "circular_mean_phase", "check_algorithm_mask"]
 
@@ -102,8 +102,7 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None, peak:
     >>> round(fold_histogram(hist, 5.0, 0.0)[1] * 5, 2)                   # pulled towards bin 2
     1.62
     """
-    if peak not in PEAKS:
-        raise ValueError(f"peak must be one of {PEAKS}, got peak={peak!r}")
+    check_choice(peak, "peak", PEAKS)
     hist = np.asarray(hist, dtype=float)
     n_bins = max(int(round(period_px)), 2)
     u = np.arange(hist.size, dtype=float)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._validate import check_choice
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, circular_mean_phase, fold_histogram
@@ -64,8 +65,7 @@ class MultiBandHistogram:
         if isinstance(bands, bool) or not isinstance(bands, (int, np.integer)) or not 1 <= bands <= h:
             raise ValueError(f"bands must be an int in [1, {h}], got bands={bands!r}")
         self.camera, self.crop = camera, crop
-        if peak not in PEAKS:
-            raise ValueError(f"peak must be one of {PEAKS}, got peak={peak!r}")
+        check_choice(peak, "peak", PEAKS)
         self.bands, self.undistort, self.peak = int(bands), bool(undistort), peak
         self.edges = np.linspace(0, h, self.bands + 1).round().astype(np.intp)
         centres = (self.edges[:-1] + self.edges[1:] - 1) / 2.0

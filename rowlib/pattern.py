@@ -31,6 +31,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ._validate import check_choice
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement, check_algorithm_mask
@@ -119,8 +120,7 @@ class PatternMatcher:
                 raise ValueError(f"{name} must be a non-negative int, got {name}={val!r}")
         if median and median % 2 == 0:
             raise ValueError(f"median must be odd (or 0 for off), got median={median!r}")
-        if profile not in PROFILES:
-            raise ValueError(f"profile must be one of {PROFILES}, got profile={profile!r}")
+        check_choice(profile, "profile", PROFILES)
         self.profile = profile
         self.camera, self.crop = camera, crop
         self.lines, self.median, self.dilate = lines, int(median), int(dilate)

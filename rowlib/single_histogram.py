@@ -26,6 +26,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ._validate import check_choice
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, fold_histogram
@@ -67,8 +68,7 @@ class SingleHistogram:
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
             raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
-        if peak not in PEAKS:
-            raise ValueError(f"peak must be one of {PEAKS}, got peak={peak!r}")
+        check_choice(peak, "peak", PEAKS)
         self.camera, self.crop, self.undistort, self.peak = camera, crop, bool(undistort), peak
         self.H, self.out_size = camera.ground_homography(x_range_m=x_range_m, y_range_m=y_range_m,
                                                          px_per_m=px_per_m)

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from ._validate import check_int
+from ._validate import check_choice, check_int
 from .camera import Camera
 from .crop import Crop
 from .fastpath import FastGuidance
@@ -256,8 +256,7 @@ def flop_per_frame(variant, camera: Camera, crop: Crop, *, guidance=None) -> dic
     """
     from .guidance import Guidance
 
-    if variant not in VARIANT_GUIDANCE:
-        raise ValueError(f"variant must be one of {list(VARIANT_GUIDANCE)}, got variant={variant!r}")
+    check_choice(variant, "variant", list(VARIANT_GUIDANCE))
     kwargs = VARIANT_GUIDANCE[variant]
     if guidance is None:
         guidance = Guidance(camera, crop, target_ab=(0.0, 0.0), **kwargs)

@@ -45,7 +45,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import check_finite, check_fraction, check_int, check_non_negative
+from ._validate import check_choice, check_finite, check_fraction, check_int, check_non_negative
 from .camera import Camera
 from .crop import Crop
 from .segmentation import target_tint
@@ -225,8 +225,7 @@ class FieldTwin:
         self.plant_rotation_deg = rotation
         self.shading = bool(shading)
         self.distorted = bool(distorted)
-        if plants not in PLANT_MODELS:
-            raise ValueError(f"plants must be one of {PLANT_MODELS}, got plants={plants!r}")
+        check_choice(plants, "plants", PLANT_MODELS)
         self.plants = plants
         self.seed = check_int(seed, "seed", 0)
         self.plants_dir = Path(plants_dir) if plants_dir is not None else PLANTS_DIR
