@@ -19,7 +19,9 @@ centred on the pivot (``beyond_hist_window.csv``); :func:`hist_peak_whatif`
 lets both histogram methods read the rows at the bin of the folded maximum,
 as the paper words it, instead of the phase of the fundamental
 (``beyond_hist_peak.csv``); :func:`lens_whatif` gives the camera an ideal lens
-or one twice as strong as the default (``beyond_lens.csv``).
+or one twice as strong as the default (``beyond_lens.csv``);
+:func:`template_width_whatif` narrows the pattern method's templates below
+the width the rows measure on the twin (``beyond_template_width.csv``).
 
 :func:`plant_noise_scatter` looks at the scatter that remains without any yaw:
 every method follows the frame-to-frame wander of the crop's own lateral
@@ -66,7 +68,7 @@ __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
            "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif", "error_tails",
            "folded_profile", "profile_shape", "LINE_HALF_WIDTH", "row_profiles", "profile_summary",
-           "whatif_lenses", "lens_whatif"]
+           "whatif_lenses", "lens_whatif", "whatif_template_widths", "template_width_whatif"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -587,6 +589,50 @@ def lens_whatif(lenses: dict | None = None, *, per_offset: int = 12, step_m: flo
                          seed=seed, workers=workers, progress=progress)
 
 
+def whatif_template_widths() -> dict:
+    """Candidate widths of the pattern templates, label -> factor on the default width (None: the default).
+
+    The paper builds its templates from "the average height and width of the
+    plants" and does not say how a user measures that width. The default is
+    the band the rows cover at least half of the time
+    (:meth:`~rowlib.twin.FieldTwin.row_width_m`, 0.32 m in maize, 0.24 m in
+    soybean), the widest band in which a pixel is more often plant than
+    soil. Narrower templates keep only the core of the rows.
+    """
+    return {"as the rows measure (default)": None, **{f"{f:.1f} of it": f for f in (0.9, 0.8, 0.7, 0.6, 0.5)}}
+
+
+def template_width_whatif(widths: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                          workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with narrower or wider pattern templates (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, once per width of ``widths`` (label ->
+    factor on the default template width, None: the default;
+    :func:`whatif_template_widths` by default): the three Pattern variants get
+    ``plant_width_factor``, the histogram methods and the twin stay as they
+    are. The table's first columns are ``width`` and ``factor``, its last the
+    Pattern/All Lines precision at the least and the most weeds of each crop
+    (``pattern_all_weed_5_mm_maize`` ...), between which a narrower template
+    trades precision for robustness.
+    """
+    widths = whatif_template_widths() if widths is None else dict(widths)
+    if not widths:
+        raise ValueError("widths must name at least one template width")
+    cases = {}
+    for label, factor in widths.items():
+        if factor is None:
+            cases[label] = (1.0, dict(variants=None))
+            continue
+        factor = check_finite(factor, "factor")
+        if not factor > 0:
+            raise ValueError(f"factor must be positive, got factor={factor!r} for width {label!r}")
+        variants = tuple(v.with_options(plant_width_factor=factor) if v.algorithm == "Pattern" else v
+                         for v in VARIANTS)
+        cases[label] = (factor, dict(variants=variants))
+    return _check_whatif("width", "factor", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
+                         step_m=step_m, seed=seed, workers=workers, progress=progress)
+
+
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
@@ -635,6 +681,17 @@ def _hists_with_dist_weed_mm(summary: pd.DataFrame) -> dict:
     return out
 
 
+def _pattern_all_weed_ends_mm(summary: pd.DataFrame) -> dict:
+    """Precision (mm) of Pattern/All Lines at the least and the most weeds (Tables 1 and 3), per crop."""
+    out = {}
+    for crop in ("maize", "soybean"):
+        for cond in (SERIES["weed"][0], SERIES["weed"][-1]):
+            key = (crop, cond, "Pattern", "All Lines")
+            out[f"pattern_all_{cond}_mm_{crop}"] = (float(summary.loc[key, "precision_mm"]) if key in summary.index
+                                                    else float("nan"))
+    return out
+
+
 def _show(table, out, t0, *, index=True):
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         print(table.to_string(index=index, float_format=lambda v: f"{v:.2f}"))
@@ -645,13 +702,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
                                                  "about other points, with smaller yaws, with other bird's-eye "
-                                                 "windows, with the histograms' literal maximum and with other "
-                                                 "lenses; the scatter the "
+                                                 "windows, with the histograms' literal maximum, with other "
+                                                 "lenses and with narrower pattern templates; the scatter the "
                                                  "plants' own noise makes; the pattern method's confidence against "
                                                  "its ceiling.")
-    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "tail", "plants", "confidence"),
-                        default=None, help="run one analysis only")
-    checks = "pivots, yaw, window, peak, lens"    # the analyses that run the reduced check
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "tail", "plants",
+                                            "confidence"), default=None, help="run one analysis only")
+    checks = "pivots, yaw, window, peak, lens, width"    # the analyses that run the reduced check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -660,7 +717,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
               "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak"),
-              "lens": (lens_whatif, "beyond_lens")}
+              "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width")}
     for name, (whatif, table_name) in checks.items():
         if args.only in (None, name):
             t0 = time.perf_counter()

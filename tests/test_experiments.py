@@ -19,7 +19,7 @@ from rowlib import Camera, Crop, FieldTwin
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
 from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile, profile_shape, profile_summary,
                                 row_profiles, ground_yaw_for_image_angle, hist_window_whatif, lens_whatif,
-                                whatif_lenses,
+                                whatif_lenses, template_width_whatif, whatif_template_widths,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
                                 whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity)
 from rowlib.multiband import MultiBandHistogram
@@ -403,6 +403,33 @@ def test_sweep_lens_reaches_the_twin_and_the_algorithms():
         Sweep("soybean", "weed_5", (0.0,), per_offset=2, lens_dist=(0.1, 0.0))
     with pytest.raises(ValueError, match="lenses"):
         lens_whatif({})
+
+
+def test_template_width_whatif_narrows_only_the_pattern_templates(monkeypatch, small_cam):
+    widths = whatif_template_widths()
+    assert widths["as the rows measure (default)"] is None
+    factors = [f for f in widths.values() if f is not None]
+    assert factors == sorted(factors, reverse=True) and factors[0] < 1.0
+    seen = {}
+    monkeypatch.setattr(rowlib.sensitivity, "_check_whatif",
+                        lambda label, parameter, cases, **run: seen.update(cases) or pd.DataFrame())
+    template_width_whatif({"default": None, "narrow": 0.5})
+    assert seen["default"] == (1.0, dict(variants=None))
+    factor, changes = seen["narrow"]
+    assert factor == 0.5 and len(changes["variants"]) == len(ex.VARIANTS)
+    soy = Crop.soybean()
+    for default, narrowed in zip(ex.VARIANTS, changes["variants"]):
+        if default.algorithm != "Pattern":
+            assert narrowed == default
+            continue
+        full = make_algorithm(default, small_cam, soy, "flat", row_width_m=0.2)
+        assert make_algorithm(narrowed, small_cam, soy, "flat", row_width_m=0.2).plant_width_m == pytest.approx(
+            0.5 * full.plant_width_m, abs=1e-12)
+    with pytest.raises(ValueError, match="widths"):
+        template_width_whatif({})
+    for bad in (0.0, -0.5, float("nan")):
+        with pytest.raises(ValueError, match="factor"):
+            template_width_whatif({"bad": bad})
 
 
 @pytest.mark.parametrize("algorithm", ["Hists", "Hist"])
