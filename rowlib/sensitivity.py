@@ -21,7 +21,10 @@ as the paper words it, instead of the phase of the fundamental
 (``beyond_hist_peak.csv``); :func:`lens_whatif` gives the camera an ideal lens
 or one twice as strong as the default (``beyond_lens.csv``);
 :func:`template_width_whatif` narrows the pattern method's templates below
-the width the rows measure on the twin (``beyond_template_width.csv``).
+the width the rows measure on the twin (``beyond_template_width.csv``), and
+:func:`combined_whatif` joins the two choices that each brought the check
+closest to the paper, to bound what the open choices can do together
+(``beyond_combined.csv``).
 
 :func:`plant_noise_scatter` looks at the scatter that remains without any yaw:
 every method follows the frame-to-frame wander of the crop's own lateral
@@ -51,6 +54,7 @@ how sharp-edged each source's rows are (notebook 08, Figure 4).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 
@@ -68,7 +72,8 @@ __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
            "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif", "error_tails",
            "folded_profile", "profile_shape", "LINE_HALF_WIDTH", "row_profiles", "profile_summary",
-           "whatif_lenses", "lens_whatif", "whatif_template_widths", "template_width_whatif"]
+           "whatif_lenses", "lens_whatif", "whatif_template_widths", "template_width_whatif",
+           "combined_whatif"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -633,6 +638,43 @@ def template_width_whatif(widths: dict | None = None, *, per_offset: int = 12, s
                          step_m=step_m, seed=seed, workers=workers, progress=progress)
 
 
+def combined_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0, workers=None,
+                    progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with the best open choices joined (beyond the paper).
+
+    Each what-if above changes one choice the paper leaves open; the two that
+    brought the check closest to the paper are the yaw pivot 0.2 m beyond the
+    image centre (:func:`whatif_pivots`) and pattern templates 0.7-0.8 times
+    as wide as the rows measure (:func:`whatif_template_widths`). Joined, and
+    with the yaw removed altogether beside them, they bound how close the
+    choices left open can bring the check: if the bar is missed here, no
+    combination of those choices explains the gap. As :func:`yaw_pivot_whatif`,
+    once per case; the first row is the default. The table's columns are
+    those of :func:`template_width_whatif`, with ``case`` first and the
+    pivot and the yaw range after ``factor``.
+    """
+    camera = Camera.paper()
+    beyond_m = whatif_pivots(camera)["0.2 m beyond the centre"]
+    centre_m = _centre_column_y(camera, camera.cy)
+
+    def narrowed(factor):
+        return tuple(v.with_options(plant_width_factor=factor) if v.algorithm == "Pattern" else v for v in VARIANTS)
+
+    cases = {"default": (1.0, dict(variants=None)),
+             "pivot 0.2 m beyond the centre, templates 0.8 wide": (0.8, dict(yaw_pivot_m=beyond_m,
+                                                                            variants=narrowed(0.8))),
+             "pivot 0.2 m beyond the centre, templates 0.7 wide": (0.7, dict(yaw_pivot_m=beyond_m,
+                                                                            variants=narrowed(0.7))),
+             "no yaw, templates 0.8 wide": (0.8, dict(vp_noise_deg=0.0, variants=narrowed(0.8)))}
+    table = _check_whatif("case", "factor", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
+                          step_m=step_m, seed=seed, workers=workers, progress=progress)
+    changes = [c for _, c in cases.values()]
+    default_vp_deg = {f.name: f.default for f in dataclasses.fields(Sweep)}["vp_noise_deg"]
+    table.insert(2, "yaw_pivot_m", [centre_m if c.get("yaw_pivot_m") is None else c["yaw_pivot_m"] for c in changes])
+    table.insert(3, "vp_noise_deg", [c.get("vp_noise_deg", default_vp_deg) for c in changes])
+    return table
+
+
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
@@ -703,12 +745,13 @@ def main(argv=None) -> int:
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
                                                  "about other points, with smaller yaws, with other bird's-eye "
                                                  "windows, with the histograms' literal maximum, with other "
-                                                 "lenses and with narrower pattern templates; the scatter the "
+                                                 "lenses, with narrower pattern templates and with the best of "
+                                                 "these joined; the scatter the "
                                                  "plants' own noise makes; the pattern method's confidence against "
                                                  "its ceiling.")
-    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "tail", "plants",
-                                            "confidence"), default=None, help="run one analysis only")
-    checks = "pivots, yaw, window, peak, lens, width"    # the analyses that run the reduced check
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "combined", "tail",
+                                            "plants", "confidence"), default=None, help="run one analysis only")
+    checks = "pivots, yaw, window, peak, lens, width, combined"    # the analyses that run the reduced check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -717,7 +760,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
               "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak"),
-              "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width")}
+              "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width"),
+              "combined": (combined_whatif, "beyond_combined")}
     for name, (whatif, table_name) in checks.items():
         if args.only in (None, name):
             t0 = time.perf_counter()

@@ -19,7 +19,7 @@ from rowlib import Camera, Crop, FieldTwin
 from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
 from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile, profile_shape, profile_summary,
                                 row_profiles, ground_yaw_for_image_angle, hist_window_whatif, lens_whatif,
-                                whatif_lenses, template_width_whatif, whatif_template_widths,
+                                whatif_lenses, template_width_whatif, whatif_template_widths, combined_whatif,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
                                 whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity)
 from rowlib.multiband import MultiBandHistogram
@@ -430,6 +430,32 @@ def test_template_width_whatif_narrows_only_the_pattern_templates(monkeypatch, s
     for bad in (0.0, -0.5, float("nan")):
         with pytest.raises(ValueError, match="factor"):
             template_width_whatif({"bad": bad})
+
+
+def test_combined_whatif_joins_the_pivot_and_the_template_width(monkeypatch):
+    seen = {}
+
+    def fake_check(label, parameter, cases, **run):
+        seen.update(cases)
+        return pd.DataFrame({label: list(cases), parameter: [v for v, _ in cases.values()]})
+
+    monkeypatch.setattr(rowlib.sensitivity, "_check_whatif", fake_check)
+    table = combined_whatif()
+    assert seen["default"] == (1.0, dict(variants=None))
+    beyond_m = whatif_pivots()["0.2 m beyond the centre"]
+    joined = {label: c for label, (_, c) in seen.items() if "pivot" in label}
+    assert len(joined) == 2 and all(c["yaw_pivot_m"] == beyond_m for c in joined.values())
+    for factor, changes in seen.values():
+        for default, variant in zip(ex.VARIANTS, changes["variants"] or ex.VARIANTS):
+            expected = dict(default.options)
+            if default.algorithm == "Pattern" and factor != 1.0:
+                expected["plant_width_factor"] = factor
+            assert dict(variant.options) == expected
+    camera = Camera.paper()
+    centre_m = float(camera.image_to_ground(camera.cx, camera.cy, distorted=False)[1])
+    assert table["yaw_pivot_m"].iloc[0] == pytest.approx(centre_m) and table["vp_noise_deg"].iloc[0] == 5.0
+    assert list(table.columns[:4]) == ["case", "factor", "yaw_pivot_m", "vp_noise_deg"]
+    assert table.loc[table["case"].str.startswith("no yaw"), "vp_noise_deg"].tolist() == [0.0]
 
 
 @pytest.mark.parametrize("algorithm", ["Hists", "Hist"])
