@@ -536,8 +536,7 @@ def hist_window_whatif(windows: dict | None = None, *, per_offset: int = 12, ste
         y_far = check_finite(y_far, "y_far_m")
         if not y_far > y_near:
             raise ValueError(f"y_far_m must be beyond the nearest ground seen, {y_near:.3f} m, got y_far_m={y_far!r}")
-        variants = tuple(v.with_options(y_range_m=(y_near, y_far)) if v.algorithm == "Hist" else v for v in VARIANTS)
-        cases[label] = (y_far, dict(variants=variants))
+        cases[label] = (y_far, dict(variants=_variants_with(("Hist",), y_range_m=(y_near, y_far))))
     return _check_whatif("window", "y_far_m", cases, per_offset=per_offset, step_m=step_m, seed=seed,
                          workers=workers, progress=progress)
 
@@ -553,7 +552,7 @@ def hist_peak_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 
     every Hists and Hist variant. The table's first columns are ``peak`` and
     ``maximum`` (1.0 for the maximum, 0.0 for the fundamental).
     """
-    maximum = tuple(v.with_options(peak="maximum") if v.algorithm in ("Hists", "Hist") else v for v in VARIANTS)
+    maximum = _variants_with(("Hists", "Hist"), peak="maximum")
     cases = {"fundamental (default)": (0.0, dict(variants=None)),
              "maximum (the paper's words)": (1.0, dict(variants=maximum))}
     return _check_whatif("peak", "maximum", cases, per_offset=per_offset, step_m=step_m, seed=seed,
@@ -631,9 +630,7 @@ def template_width_whatif(widths: dict | None = None, *, per_offset: int = 12, s
         factor = check_finite(factor, "factor")
         if not factor > 0:
             raise ValueError(f"factor must be positive, got factor={factor!r} for width {label!r}")
-        variants = tuple(v.with_options(plant_width_factor=factor) if v.algorithm == "Pattern" else v
-                         for v in VARIANTS)
-        cases[label] = (factor, dict(variants=variants))
+        cases[label] = (factor, dict(variants=_variants_with(("Pattern",), plant_width_factor=factor)))
     return _check_whatif("width", "factor", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
                          step_m=step_m, seed=seed, workers=workers, progress=progress)
 
@@ -657,15 +654,13 @@ def combined_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0
     beyond_m = whatif_pivots(camera)["0.2 m beyond the centre"]
     centre_m = _centre_column_y(camera, camera.cy)
 
-    def narrowed(factor):
-        return tuple(v.with_options(plant_width_factor=factor) if v.algorithm == "Pattern" else v for v in VARIANTS)
-
+    narrow = {f: _variants_with(("Pattern",), plant_width_factor=f) for f in (0.8, 0.7)}
     cases = {"default": (1.0, dict(variants=None)),
              "pivot 0.2 m beyond the centre, templates 0.8 wide": (0.8, dict(yaw_pivot_m=beyond_m,
-                                                                            variants=narrowed(0.8))),
+                                                                            variants=narrow[0.8])),
              "pivot 0.2 m beyond the centre, templates 0.7 wide": (0.7, dict(yaw_pivot_m=beyond_m,
-                                                                            variants=narrowed(0.7))),
-             "no yaw, templates 0.8 wide": (0.8, dict(vp_noise_deg=0.0, variants=narrowed(0.8)))}
+                                                                            variants=narrow[0.7])),
+             "no yaw, templates 0.8 wide": (0.8, dict(vp_noise_deg=0.0, variants=narrow[0.8]))}
     table = _check_whatif("case", "factor", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
                           step_m=step_m, seed=seed, workers=workers, progress=progress)
     changes = [c for _, c in cases.values()]
@@ -689,6 +684,11 @@ def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, wo
     rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed), workers=workers,
                       progress=progress)
     return error_tail(rows)
+
+
+def _variants_with(algorithms: tuple, **options) -> tuple:
+    """The seven table variants, those of ``algorithms`` with ``options`` added."""
+    return tuple(v.with_options(**options) if v.algorithm in algorithms else v for v in VARIANTS)
 
 
 def _check_whatif(label_column, parameter, cases, *, extra=None, **run) -> pd.DataFrame:
