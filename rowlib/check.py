@@ -47,6 +47,7 @@ from .experiments import SERIES, Sweep, offsets_for, run_sweeps
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import RESULTS_DIR, save_table
+from ._validate import check_positive
 
 __all__ = ["TABLE_SPECS", "paper_sweeps", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
            "check_report", "main", "PASS_FRACTION"]
@@ -89,6 +90,7 @@ def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, c
     :class:`~rowlib.experiments.Sweep`); None keeps their defaults. Variants
     with options must keep the seven (algorithm, variant) rows of the tables.
     """
+    step_m = check_positive(step_m, "step_m")
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
     extra = {} if vp_noise_deg is None else dict(vp_noise_deg=float(vp_noise_deg))
     if variants is not None:
@@ -235,6 +237,12 @@ def main(argv=None) -> int:
                         help="largest yaw of the rows on the ground, degrees (a what-if: the paper's 'noise of "
                              "+-5 deg of the vanishing point' does not say in which plane; default: 5)")
     args = parser.parse_args(argv)
+    try:   # every option checked before anything runs (exit status 1 means that the check failed)
+        paper_sweeps(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed, yaw_pivot_m=args.yaw_pivot_m,
+                     vp_noise_deg=args.vp_noise_deg)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
                                 workers=args.workers, progress=sys.stderr.isatty(), yaw_pivot_m=args.yaw_pivot_m,

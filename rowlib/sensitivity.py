@@ -758,6 +758,13 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=None, help=f"{checks}, tail: processes (default: all cores)")
     parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
+    try:   # the options checked before anything runs, so that a bad one costs no finished analysis
+        from .check import paper_sweeps   # check builds on the experiments, as this module
+        paper_sweeps(per_offset=args.per_offset, step_m=args.step_m)
+        check_int(args.frames, "frames", 2, "a scatter needs two frames")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
               "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak"),
               "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width"),

@@ -3,7 +3,8 @@ import pandas as pd
 import pytest
 
 from rowlib.check import (COUNTED_TABLES, ROW_ORDER, TABLE_SPECS, check_report, compare_with_paper, evaluate_claims,
-                          paper_layout, tolerance)
+                          paper_layout, paper_sweeps, tolerance)
+from rowlib.check import main as check_main
 from rowlib.experiments import SERIES
 from rowlib.paper import load_paper_tables
 
@@ -85,3 +86,16 @@ def test_paper_layout_puts_cells_in_place():
     assert t1.loc[("Pattern", "All Lines"), ("weed_5", "precision_mm")] == 18.0
     assert list(t1.index) == ROW_ORDER
     assert np.isfinite(t1.values).all()
+
+
+@pytest.mark.parametrize("argv, name", [(["--per-offset", "1"], "per_offset"), (["--step-m", "-0.01"], "step_m"),
+                                        (["--step-m", "nan"], "step_m")])
+def test_the_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, argv, name):
+    assert check_main(argv + ["--out", str(tmp_path)]) == 2        # 1 is kept for a failed check
+    assert f"error: {name} must" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_paper_sweeps_refuses_a_step_that_gives_no_displacements():
+    with pytest.raises(ValueError, match="step_m"):
+        paper_sweeps(step_m=0.0)

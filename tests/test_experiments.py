@@ -458,6 +458,14 @@ def test_combined_whatif_joins_the_pivot_and_the_template_width(monkeypatch):
     assert table.loc[table["case"].str.startswith("no yaw"), "vp_noise_deg"].tolist() == [0.0]
 
 
+@pytest.mark.parametrize("argv, name", [(["--only", "width", "--per-offset", "0"], "per_offset"),
+                                        (["--only", "plants", "--frames", "1"], "frames")])
+def test_sensitivity_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, argv, name):
+    assert rowlib.sensitivity.main(argv + ["--out", str(tmp_path)]) == 2
+    assert f"error: {name} must" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("algorithm", ["Hists", "Hist"])
 def test_histogram_variants_take_the_peak_option(algorithm):
     camera, crop = Camera.paper(), Crop.soybean()
