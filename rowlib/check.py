@@ -47,7 +47,6 @@ from .experiments import SERIES, Sweep, offsets_for, run_sweeps
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import RESULTS_DIR, save_table
-from ._validate import check_positive
 
 __all__ = ["TABLE_SPECS", "paper_sweeps", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
            "check_report", "main", "PASS_FRACTION"]
@@ -90,7 +89,6 @@ def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, c
     :class:`~rowlib.experiments.Sweep`); None keeps their defaults. Variants
     with options must keep the seven (algorithm, variant) rows of the tables.
     """
-    step_m = check_positive(step_m, "step_m")
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
     extra = {} if vp_noise_deg is None else dict(vp_noise_deg=float(vp_noise_deg))
     if variants is not None:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._validate import check_choice
+from ._validate import check_choice, check_positive
 from .camera import Camera
 from .crop import Crop
 from .multiband import MultiBandHistogram
@@ -145,6 +145,7 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "
 
 def offsets_for(crop: Crop, *, range_fraction=0.30, step_m=0.01) -> tuple:
     """Displacements at ``step_m`` within +-``range_fraction`` of the row spacing, metres."""
+    step_m = check_positive(step_m, "step_m")
     n = int(np.floor(range_fraction * crop.row_spacing_m / step_m + 1e-9))
     return tuple(round(k * step_m, 6) for k in range(-n, n + 1))
 

@@ -54,7 +54,6 @@ how sharp-edged each source's rows are (notebook 08, Figure 4).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import time
 
@@ -65,7 +64,7 @@ from .camera import PAPER_DIST, Camera
 from .experiments import SERIES, VARIANTS, Sweep, _setup, run_sweeps
 from .metrics import error_tail
 from .results import TABLES_DIR, save_table
-from ._validate import check_finite, check_int
+from ._validate import check_finite, check_int, check_positive
 from .segmentation import segment_lab
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
@@ -627,9 +626,7 @@ def template_width_whatif(widths: dict | None = None, *, per_offset: int = 12, s
         if factor is None:
             cases[label] = (1.0, dict(variants=None))
             continue
-        factor = check_finite(factor, "factor")
-        if not factor > 0:
-            raise ValueError(f"factor must be positive, got factor={factor!r} for width {label!r}")
+        factor = check_positive(factor, "factor")
         cases[label] = (factor, dict(variants=_variants_with(("Pattern",), plant_width_factor=factor)))
     return _check_whatif("width", "factor", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
                          step_m=step_m, seed=seed, workers=workers, progress=progress)
@@ -664,9 +661,8 @@ def combined_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0
     table = _check_whatif("case", "factor", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
                           step_m=step_m, seed=seed, workers=workers, progress=progress)
     changes = [c for _, c in cases.values()]
-    default_vp_deg = {f.name: f.default for f in dataclasses.fields(Sweep)}["vp_noise_deg"]
     table.insert(2, "yaw_pivot_m", [centre_m if c.get("yaw_pivot_m") is None else c["yaw_pivot_m"] for c in changes])
-    table.insert(3, "vp_noise_deg", [c.get("vp_noise_deg", default_vp_deg) for c in changes])
+    table.insert(3, "vp_noise_deg", [c.get("vp_noise_deg", Sweep.vp_noise_deg) for c in changes])
     return table
 
 
@@ -758,8 +754,8 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=None, help=f"{checks}, tail: processes (default: all cores)")
     parser.add_argument("--out", default=str(TABLES_DIR), help="folder of the CSV tables")
     args = parser.parse_args(argv)
+    from .check import paper_sweeps   # check builds on the experiments, as this module
     try:   # the options checked before anything runs, so that a bad one costs no finished analysis
-        from .check import paper_sweeps   # check builds on the experiments, as this module
         paper_sweeps(per_offset=args.per_offset, step_m=args.step_m)
         check_int(args.frames, "frames", 2, "a scatter needs two frames")
     except ValueError as exc:

@@ -405,6 +405,12 @@ def test_sweep_lens_reaches_the_twin_and_the_algorithms():
         lens_whatif({})
 
 
+@pytest.mark.parametrize("step_m", [0.0, -0.01, float("nan")])
+def test_offsets_for_refuses_a_step_that_is_not_positive(step_m):
+    with pytest.raises(ValueError, match="step_m"):
+        offsets_for(Crop.soybean(), step_m=step_m)
+
+
 def test_template_width_whatif_narrows_only_the_pattern_templates(monkeypatch, small_cam):
     widths = whatif_template_widths()
     assert widths["as the rows measure (default)"] is None
