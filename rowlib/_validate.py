@@ -90,6 +90,14 @@ def check_non_negative(value, name: str) -> float:
     return value
 
 
+def check_below(value, name: str, low: float, high: float) -> float:
+    """Return ``value`` as a float, raising unless it lies in [``low``, ``high``)."""
+    value = check_finite(value, name)
+    if not low <= value < high:
+        raise ValueError(f"{name} must be in [{low:g}, {high:g}), got {name}={value!r}")
+    return value
+
+
 def check_fraction(value, name: str) -> float:
     """Return ``value`` as a float, raising unless it lies in [0, 1]."""
     value = check_finite(value, name)

@@ -81,22 +81,21 @@ def tolerance(metric: str, paper_value: float) -> float:
 
 
 def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, crops=("maize", "soybean"),
-                 yaw_pivot_m=None, vp_noise_deg=None, variants=None, lens_dist=None):
+                 **options):
     """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set).
 
-    ``yaw_pivot_m``, ``vp_noise_deg``, ``variants`` and ``lens_dist`` are the
-    twin's and the sweep's (:class:`~rowlib.twin.FieldTwin`,
-    :class:`~rowlib.experiments.Sweep`); None keeps their defaults. Variants
-    with options must keep the seven (algorithm, variant) rows of the tables.
+    ``options`` are fields of :class:`~rowlib.experiments.Sweep` (and so of
+    the twin it builds): ``yaw_pivot_m``, ``vp_noise_deg``, ``variants``,
+    ``lens_dist``, ``plant_dither_m``, ``plant_rotation_deg``,
+    ``mirrored_plants``; None keeps a default. Variants with options must
+    keep the seven (algorithm, variant) rows of the tables.
     """
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
-    extra = {} if vp_noise_deg is None else dict(vp_noise_deg=float(vp_noise_deg))
-    if variants is not None:
-        extra["variants"] = tuple(variants)
-    if lens_dist is not None:
-        extra["lens_dist"] = tuple(lens_dist)
+    options = {name: value for name, value in options.items() if value is not None}
+    if "variants" in options:
+        options["variants"] = tuple(options["variants"])
     return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed,
-                  yaw_pivot_m=yaw_pivot_m, **extra)
+                  **options)
             for crop in crops for cond in conditions]
 
 
@@ -109,12 +108,12 @@ def summarize_tables(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def reproduce_summary(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, executor=None,
-                      workers=None, progress=True, crops=("maize", "soybean"), yaw_pivot_m=None,
-                      vp_noise_deg=None, variants=None, lens_dist=None) -> pd.DataFrame:
-    """Run the sweeps of Tables 1-8 and summarise them (index crop, condition, algorithm, variant)."""
-    rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, crops=crops,
-                                   yaw_pivot_m=yaw_pivot_m, vp_noise_deg=vp_noise_deg, variants=variants,
-                                   lens_dist=lens_dist),
+                      workers=None, progress=True, crops=("maize", "soybean"), **options) -> pd.DataFrame:
+    """Run the sweeps of Tables 1-8 and summarise them (index crop, condition, algorithm, variant).
+
+    ``options`` are those of :func:`paper_sweeps`.
+    """
+    rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, crops=crops, **options),
                       executor=executor, workers=workers, progress=progress)
     return summarize_tables(rows)
 

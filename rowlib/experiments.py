@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._validate import check_choice, check_positive
+from ._validate import check_below, check_choice, check_non_negative, check_positive
 from .camera import Camera
 from .crop import Crop
 from .multiband import MultiBandHistogram
@@ -166,6 +166,9 @@ class Sweep:
     plants: str = "flat"
     yaw_pivot_m: float | None = None    # None: the twin's default (the image centre's ground point)
     lens_dist: tuple | None = None      # (k1, k2, p1, p2, k3); None: Camera.paper()'s lens (PAPER_DIST)
+    plant_dither_m: float | None = None      # None: the twin's default (twin.PLANT_DITHER_M)
+    plant_rotation_deg: float | None = None  # None: the twin's default (twin.PLANT_ROTATION_DEG)
+    mirrored_plants: bool = False
 
     def __post_init__(self):
         check_choice(self.condition, "condition", sorted(CONDITIONS))
@@ -178,6 +181,15 @@ class Sweep:
             object.__setattr__(self, "lens_dist", Camera.paper().with_distortion(self.lens_dist).dist)
         if not self.offsets_m:
             raise ValueError("offsets_m must not be empty")
+        # the twin's own checks, here so that a bad sweep fails before any worker starts
+        # (and as floats, so that 0 and 0.0 give the same cache key)
+        object.__setattr__(self, "vp_noise_deg", check_below(self.vp_noise_deg, "vp_noise_deg", 0.0, 45.0))
+        if self.plant_dither_m is not None:
+            object.__setattr__(self, "plant_dither_m", check_non_negative(self.plant_dither_m, "plant_dither_m"))
+        if self.plant_rotation_deg is not None:
+            object.__setattr__(self, "plant_rotation_deg",
+                               check_below(self.plant_rotation_deg, "plant_rotation_deg", 0.0, 90.0))
+        object.__setattr__(self, "mirrored_plants", bool(self.mirrored_plants))
 
     def tasks(self):
         return [(self, off) for off in self.offsets_m]
@@ -210,9 +222,11 @@ def _setup(sweep: Sweep):
         camera = camera.with_distortion(sweep.lens_dist)
     crop = Crop.by_name(sweep.crop)
     cond = CONDITIONS[sweep.condition]
+    noise = {name: getattr(sweep, name) for name in ("plant_dither_m", "plant_rotation_deg")
+             if getattr(sweep, name) is not None}
     twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,
                      vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed,
-                     yaw_pivot_m=sweep.yaw_pivot_m)
+                     yaw_pivot_m=sweep.yaw_pivot_m, mirrored_plants=sweep.mirrored_plants, **noise)
     row_width_m = twin.row_width_m() if sweep.plants == "flat" else None
     algorithms = [(v, make_algorithm(v, camera, crop, sweep.plants, row_width_m)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms

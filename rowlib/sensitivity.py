@@ -32,7 +32,9 @@ position, which the plants' dither, rotation and asymmetric shapes
 (:class:`~rowlib.twin.FieldTwin` ``plant_dither_m``, ``plant_rotation_deg``,
 ``mirrored_plants``) make; it measures each method with them switched off in
 turn (``results/tables/beyond_plant_noise.csv``, also
-written by ``make whatif``).
+written by ``make whatif``). :func:`plant_noise_whatif` runs the whole
+reduced check on such quieter twins: the one calibration of the twin's
+plants that the paper's wording leaves open (``beyond_plant_noise_check.csv``).
 
 :func:`error_tails` measures how much of the precision of Tables 1-4 comes
 from a few frames far off (``beyond_error_tail.csv``).
@@ -64,8 +66,9 @@ from .camera import PAPER_DIST, Camera
 from .experiments import SERIES, VARIANTS, Sweep, _setup, run_sweeps
 from .metrics import error_tail
 from .results import TABLES_DIR, save_table
-from ._validate import check_finite, check_int, check_positive
+from ._validate import check_below, check_finite, check_int, check_positive
 from .segmentation import segment_lab
+from .twin import PLANT_DITHER_M, PLANT_ROTATION_DEG
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
@@ -465,9 +468,7 @@ def ground_yaw_for_image_angle(camera: Camera, image_angle_deg: float) -> float:
     """
     from scipy.optimize import brentq
 
-    target = check_finite(image_angle_deg, "image_angle_deg")
-    if not 0.0 <= target < 45.0:
-        raise ValueError(f"image_angle_deg must be in [0, 45), got image_angle_deg={target!r}")
+    target = check_below(image_angle_deg, "image_angle_deg", 0.0, 45.0)
     y0 = _centre_column_y(camera, camera.cy)
     dy = 1e-3
 
@@ -666,6 +667,58 @@ def combined_whatif(*, per_offset: int = 12, step_m: float = 0.02, seed: int = 0
     return table
 
 
+def whatif_plant_noise() -> dict:
+    """Candidate plant noise of the twin, label -> options of the sweeps (empty: the twin as drawn).
+
+    The paper places its plant images "with slight random rotation, random
+    axial flip ... and dither respect theoretical position" and gives no
+    sizes; the twin's defaults are a 12 mm dither and rotations up to 8
+    degrees (:data:`~rowlib.twin.PLANT_DITHER_M`,
+    :data:`~rowlib.twin.PLANT_ROTATION_DEG`). This is the global, per-crop
+    calibration of the twin that issue 3 allows. The cases halve both,
+    remove both, remove both and make every sprite symmetric, and last the
+    same without the rows' yaw: the cleanest twin these switches give, a
+    bound rather than a candidate.
+    """
+    clean = dict(plant_dither_m=0.0, plant_rotation_deg=0.0)
+    return {"as drawn (default)": {},
+            "slight: dither 6 mm, rotation 4 deg": dict(plant_dither_m=0.006, plant_rotation_deg=4.0),
+            "no dither, no rotation": clean,
+            "none of the three (symmetric sprites too)": clean | dict(mirrored_plants=True),
+            "none of the three, and no yaw": clean | dict(mirrored_plants=True, vp_noise_deg=0.0)}
+
+
+def plant_noise_whatif(cases: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                       workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check on a twin whose plants carry less noise (beyond the paper).
+
+    :func:`plant_noise_scatter` measures how much each plant-noise switch
+    moves one method's estimates; this runs the whole reduced check, as
+    :func:`yaw_pivot_whatif`, once per case of ``cases`` (label -> options
+    of :func:`rowlib.check.paper_sweeps` among ``plant_dither_m``,
+    ``plant_rotation_deg``, ``mirrored_plants`` and ``vp_noise_deg``;
+    :func:`whatif_plant_noise` by default). The table's columns are those of
+    :func:`template_width_whatif`, with ``case`` first and the twin's plant
+    dither, rotation, symmetry and yaw range after it.
+    """
+    cases = whatif_plant_noise() if cases is None else dict(cases)
+    if not cases:
+        raise ValueError("cases must name at least one plant-noise case")
+    known = ("plant_dither_m", "plant_rotation_deg", "mirrored_plants", "vp_noise_deg")
+    for label, options in cases.items():
+        unknown = sorted(set(options) - set(known))
+        if unknown:
+            raise ValueError(f"case {label!r}: unknown options {unknown}, expected some of {list(known)}")
+    settings = [dict(plant_dither_m=PLANT_DITHER_M, plant_rotation_deg=PLANT_ROTATION_DEG, mirrored_plants=False,
+                     vp_noise_deg=Sweep.vp_noise_deg) | options for options in cases.values()]
+    runs = {label: (setting["plant_dither_m"], options) for (label, options), setting in zip(cases.items(), settings)}
+    table = _check_whatif("case", "plant_dither_m", runs, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
+                          step_m=step_m, seed=seed, workers=workers, progress=progress)
+    for i, name in enumerate(known[1:], start=2):
+        table.insert(i, name, [setting[name] for setting in settings])
+    return table
+
+
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
@@ -741,13 +794,14 @@ def main(argv=None) -> int:
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
                                                  "about other points, with smaller yaws, with other bird's-eye "
                                                  "windows, with the histograms' literal maximum, with other "
-                                                 "lenses, with narrower pattern templates and with the best of "
-                                                 "these joined; the scatter the "
+                                                 "lenses, with narrower pattern templates, with the best of "
+                                                 "these joined and with less plant noise; the scatter the "
                                                  "plants' own noise makes; the pattern method's confidence against "
                                                  "its ceiling.")
-    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "combined", "tail",
-                                            "plants", "confidence"), default=None, help="run one analysis only")
-    checks = "pivots, yaw, window, peak, lens, width, combined"    # the analyses that run the reduced check
+    parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "combined", "noise",
+                                            "tail", "plants", "confidence"), default=None,
+                        help="run one analysis only")
+    checks = "pivots, yaw, window, peak, lens, width, combined, noise"    # the analyses that run the reduced check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -764,7 +818,8 @@ def main(argv=None) -> int:
     checks = {"pivots": (yaw_pivot_whatif, "beyond_yaw_pivot"), "yaw": (yaw_range_whatif, "beyond_yaw_range"),
               "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak"),
               "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width"),
-              "combined": (combined_whatif, "beyond_combined")}
+              "combined": (combined_whatif, "beyond_combined"),
+              "noise": (plant_noise_whatif, "beyond_plant_noise_check")}
     for name, (whatif, table_name) in checks.items():
         if args.only in (None, name):
             t0 = time.perf_counter()

@@ -45,15 +45,22 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import check_choice, check_finite, check_fraction, check_int, check_non_negative
+from ._validate import check_below, check_choice, check_finite, check_fraction, check_int, check_non_negative
 from .camera import Camera
 from .crop import Crop
 from .segmentation import target_tint
 
-__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "load_sprite_set"]
+__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
+           "load_sprite_set"]
 
 #: How crop plants are laid into the scene (:class:`FieldTwin` ``plants``).
 PLANT_MODELS = ("flat", "standing")
+
+#: The crop plants' noise by default (:class:`FieldTwin` ``plant_dither_m`` and
+#: ``plant_rotation_deg``): the paper gives no sizes for its "slight random
+#: rotation" and "dither respect theoretical position".
+PLANT_DITHER_M = 0.012
+PLANT_ROTATION_DEG = 8.0
 
 #: Largest rotation of a weed's image about its base, degrees.
 _WEED_ROTATION_DEG = 8.0
@@ -203,7 +210,8 @@ class FieldTwin:
 
     def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
                  vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None,
-                 yaw_pivot_m=None, plant_dither_m=0.012, plant_rotation_deg=8.0, mirrored_plants=False):
+                 yaw_pivot_m=None, plant_dither_m=PLANT_DITHER_M, plant_rotation_deg=PLANT_ROTATION_DEG,
+                 mirrored_plants=False):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -213,16 +221,10 @@ class FieldTwin:
         self.weed_cover = check_fraction(weed_cover, "weed_cover")
         self.missing = check_fraction(missing, "missing")
         self.double = check_fraction(double, "double")
-        vp = check_finite(vp_noise_deg, "vp_noise_deg")
-        if not 0.0 <= vp < 45.0:
-            raise ValueError(f"vp_noise_deg must be in [0, 45), got vp_noise_deg={vp!r}")
-        self.vp_noise_deg = vp
+        self.vp_noise_deg = check_below(vp_noise_deg, "vp_noise_deg", 0.0, 45.0)
         self.yaw_pivot_m = None if yaw_pivot_m is None else check_non_negative(yaw_pivot_m, "yaw_pivot_m")
         self.plant_dither_m = check_non_negative(plant_dither_m, "plant_dither_m")
-        rotation = check_finite(plant_rotation_deg, "plant_rotation_deg")
-        if not 0 <= rotation < 90:
-            raise ValueError(f"plant_rotation_deg must be in [0, 90), got plant_rotation_deg={rotation!r}")
-        self.plant_rotation_deg = rotation
+        self.plant_rotation_deg = check_below(plant_rotation_deg, "plant_rotation_deg", 0.0, 90.0)
         self.shading = bool(shading)
         self.distorted = bool(distorted)
         check_choice(plants, "plants", PLANT_MODELS)

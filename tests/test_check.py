@@ -96,6 +96,14 @@ def test_the_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, 
     assert list(tmp_path.iterdir()) == []
 
 
+def test_paper_sweeps_pass_their_options_to_every_sweep():
+    sweeps = paper_sweeps(per_offset=2, step_m=0.1, plant_dither_m=0.0, vp_noise_deg=0, yaw_pivot_m=None)
+    assert len(sweeps) == 12 and all(s.plant_dither_m == 0.0 and s.vp_noise_deg == 0.0 for s in sweeps)
+    assert all(s.yaw_pivot_m is None and s.plant_rotation_deg is None for s in sweeps)   # None keeps the default
+    with pytest.raises(TypeError, match="plant_ditherm"):
+        paper_sweeps(plant_ditherm=0.0)
+
+
 def test_paper_sweeps_refuses_a_step_that_gives_no_displacements():
     with pytest.raises(ValueError, match="step_m"):
         paper_sweeps(step_m=0.0)

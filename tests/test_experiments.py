@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 import rowlib.camera
+import rowlib.twin
 import rowlib.experiments as ex
 from rowlib.crbd import DEFAULT_CRBD_DIR
 from rowlib import Camera, Crop, FieldTwin
@@ -21,7 +22,8 @@ from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile,
                                 row_profiles, ground_yaw_for_image_angle, hist_window_whatif, lens_whatif,
                                 whatif_lenses, template_width_whatif, whatif_template_widths, combined_whatif,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
-                                whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity)
+                                whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity,
+                                plant_noise_whatif)
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -74,6 +76,9 @@ def test_sweep_stores_offsets_as_a_tuple_of_floats():
     (dict(crop="wheat"), "crop"),
     (dict(per_offset=1), "per_offset"), (dict(per_offset=2.0), "per_offset"), (dict(per_offset=True), "per_offset"),
     (dict(offsets_m=()), "offsets_m"), (dict(plants="lying"), "plants"),
+    (dict(vp_noise_deg=-1.0), "vp_noise_deg"), (dict(vp_noise_deg=45.0), "vp_noise_deg"),
+    (dict(plant_dither_m=-0.001), "plant_dither_m"), (dict(plant_dither_m=float("nan")), "plant_dither_m"),
+    (dict(plant_rotation_deg=90.0), "plant_rotation_deg"), (dict(plant_rotation_deg=-1.0), "plant_rotation_deg"),
 ])
 def test_sweep_validation(kwargs, match):
     args = dict(crop="maize", condition="weed_5", offsets_m=(0.0,), per_offset=2) | kwargs
@@ -405,20 +410,70 @@ def test_sweep_lens_reaches_the_twin_and_the_algorithms():
         lens_whatif({})
 
 
+@pytest.fixture
+def whatif_cases(monkeypatch):
+    """The cases a what-if hands to the reduced check (which is not run), filled when it is called.
+
+    The fake check's table holds a row per case: its label and value.
+    """
+    seen = {}
+
+    def fake_check(label, parameter, cases, **run):
+        seen.update(cases)
+        return pd.DataFrame({label: list(cases), parameter: [v for v, _ in cases.values()]})
+
+    monkeypatch.setattr(rowlib.sensitivity, "_check_whatif", fake_check)
+    return seen
+
+
+def test_sweep_plant_noise_reaches_the_twin():
+    default = Sweep("maize", "weed_5", (0.0,), per_offset=2)
+    twin = ex._setup(default)[0]
+    assert (twin.plant_dither_m, twin.plant_rotation_deg, twin.mirrored_plants) == (
+        rowlib.twin.PLANT_DITHER_M, rowlib.twin.PLANT_ROTATION_DEG, False)
+    quiet = Sweep("maize", "weed_5", (0.0,), per_offset=2, plant_dither_m=0, plant_rotation_deg=0,
+                  mirrored_plants=True)
+    assert type(quiet.plant_dither_m) is float and quiet.key(0.0) != default.key(0.0)
+    # 0 and 0.0 are one sweep, with one cache key
+    assert quiet.key(0.0) == dataclasses.replace(quiet, plant_dither_m=0.0, plant_rotation_deg=0.0).key(0.0)
+    twin = ex._setup(quiet)[0]
+    assert (twin.plant_dither_m, twin.plant_rotation_deg, twin.mirrored_plants) == (0.0, 0.0, True)
+    # without dither or rotation the plants sit on their sowing lines: the frames differ from the default's
+    assert not np.array_equal(twin.render(0.0).mask_crop, ex._setup(default)[0].render(0.0).mask_crop)
+
+
+def test_plant_noise_whatif_runs_the_check_on_quieter_twins(whatif_cases):
+    seen = whatif_cases
+    table = plant_noise_whatif()
+    assert list(table.columns[:5]) == ["case", "plant_dither_m", "plant_rotation_deg", "mirrored_plants",
+                                       "vp_noise_deg"]
+    first = table.iloc[0]
+    assert (first["plant_dither_m"], first["plant_rotation_deg"], first["mirrored_plants"], first["vp_noise_deg"]) == (
+        rowlib.twin.PLANT_DITHER_M, rowlib.twin.PLANT_ROTATION_DEG, False, 5.0)
+    assert seen["as drawn (default)"] == (rowlib.twin.PLANT_DITHER_M, {})    # the default runs the twin as it is
+    # each case's columns say what its sweeps get
+    for row, (_, options) in zip(table.itertuples(index=False), seen.values()):
+        for name, value in options.items():
+            assert getattr(row, name) == value
+    assert table["vp_noise_deg"].tolist() == [5.0, 5.0, 5.0, 5.0, 0.0]
+    with pytest.raises(ValueError, match="unknown options"):
+        plant_noise_whatif({"typo": dict(plant_dither=0.0)})
+    with pytest.raises(ValueError, match="cases"):
+        plant_noise_whatif({})
+
+
 @pytest.mark.parametrize("step_m", [0.0, -0.01, float("nan")])
 def test_offsets_for_refuses_a_step_that_is_not_positive(step_m):
     with pytest.raises(ValueError, match="step_m"):
         offsets_for(Crop.soybean(), step_m=step_m)
 
 
-def test_template_width_whatif_narrows_only_the_pattern_templates(monkeypatch, small_cam):
+def test_template_width_whatif_narrows_only_the_pattern_templates(whatif_cases, small_cam):
     widths = whatif_template_widths()
     assert widths["as the rows measure (default)"] is None
     factors = [f for f in widths.values() if f is not None]
     assert factors == sorted(factors, reverse=True) and factors[0] < 1.0
-    seen = {}
-    monkeypatch.setattr(rowlib.sensitivity, "_check_whatif",
-                        lambda label, parameter, cases, **run: seen.update(cases) or pd.DataFrame())
+    seen = whatif_cases
     template_width_whatif({"default": None, "narrow": 0.5})
     assert seen["default"] == (1.0, dict(variants=None))
     factor, changes = seen["narrow"]
@@ -438,14 +493,8 @@ def test_template_width_whatif_narrows_only_the_pattern_templates(monkeypatch, s
             template_width_whatif({"bad": bad})
 
 
-def test_combined_whatif_joins_the_pivot_and_the_template_width(monkeypatch):
-    seen = {}
-
-    def fake_check(label, parameter, cases, **run):
-        seen.update(cases)
-        return pd.DataFrame({label: list(cases), parameter: [v for v, _ in cases.values()]})
-
-    monkeypatch.setattr(rowlib.sensitivity, "_check_whatif", fake_check)
+def test_combined_whatif_joins_the_pivot_and_the_template_width(whatif_cases):
+    seen = whatif_cases
     table = combined_whatif()
     assert seen["default"] == (1.0, dict(variants=None))
     beyond_m = whatif_pivots()["0.2 m beyond the centre"]
