@@ -44,7 +44,7 @@ from .pattern import PatternMatcher
 from .results import REPO_ROOT, RESULTS_DIR, atomic_write
 from .segmentation import WIDE_RADIUS_AB, segment_lab
 from .single_histogram import SingleHistogram
-from .twin import PLANT_MODELS, PLANTS_DIR, FieldTwin
+from .twin import PLANT_MODELS, PLANTS_DIR, FieldTwin, check_weed_diameter
 
 __all__ = [
     "Condition", "CONDITIONS", "SERIES", "Variant", "VARIANTS", "Sweep", "offsets_for",
@@ -169,6 +169,7 @@ class Sweep:
     plant_dither_m: float | None = None      # None: the twin's default (twin.PLANT_DITHER_M)
     plant_rotation_deg: float | None = None  # None: the twin's default (twin.PLANT_ROTATION_DEG)
     mirrored_plants: bool = False
+    weed_diameter_m: tuple | None = None     # (smallest, largest); None: the twin's (twin.WEED_DIAMETER_M)
 
     def __post_init__(self):
         check_choice(self.condition, "condition", sorted(CONDITIONS))
@@ -190,6 +191,8 @@ class Sweep:
             object.__setattr__(self, "plant_rotation_deg",
                                check_below(self.plant_rotation_deg, "plant_rotation_deg", 0.0, 90.0))
         object.__setattr__(self, "mirrored_plants", bool(self.mirrored_plants))
+        if self.weed_diameter_m is not None:
+            object.__setattr__(self, "weed_diameter_m", check_weed_diameter(self.weed_diameter_m))
 
     def tasks(self):
         return [(self, off) for off in self.offsets_m]
@@ -222,7 +225,7 @@ def _setup(sweep: Sweep):
         camera = camera.with_distortion(sweep.lens_dist)
     crop = Crop.by_name(sweep.crop)
     cond = CONDITIONS[sweep.condition]
-    noise = {name: getattr(sweep, name) for name in ("plant_dither_m", "plant_rotation_deg")
+    noise = {name: getattr(sweep, name) for name in ("plant_dither_m", "plant_rotation_deg", "weed_diameter_m")
              if getattr(sweep, name) is not None}
     twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,
                      vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed,

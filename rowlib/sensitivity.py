@@ -34,7 +34,9 @@ position, which the plants' dither, rotation and asymmetric shapes
 turn (``results/tables/beyond_plant_noise.csv``, also
 written by ``make whatif``). :func:`plant_noise_whatif` runs the whole
 reduced check on such quieter twins: the one calibration of the twin's
-plants that the paper's wording leaves open (``beyond_plant_noise_check.csv``).
+plants that the paper's wording leaves open (``beyond_plant_noise_check.csv``);
+:func:`weed_size_whatif` does the same with smaller and larger weeds at the
+same cover, the calibration of the weeds (``beyond_weed_size.csv``).
 
 :func:`error_tails` measures how much of the precision of Tables 1-4 comes
 from a few frames far off (``beyond_error_tail.csv``).
@@ -68,7 +70,7 @@ from .metrics import error_tail
 from .results import TABLES_DIR, save_table
 from ._validate import check_below, check_finite, check_int, check_positive
 from .segmentation import segment_lab
-from .twin import PLANT_DITHER_M, PLANT_ROTATION_DEG
+from .twin import PLANT_DITHER_M, PLANT_ROTATION_DEG, WEED_DIAMETER_M, check_weed_diameter
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
@@ -719,6 +721,37 @@ def plant_noise_whatif(cases: dict | None = None, *, per_offset: int = 12, step_
     return table
 
 
+def whatif_weed_sizes() -> dict:
+    """Candidate weed sizes, label -> (smallest, largest) ground diameter in metres (None: the twin's).
+
+    The twin's weeds are 0.05-0.30 m across, most of them small
+    (:data:`~rowlib.twin.WEED_DIAMETER_M`); the paper shows its weeds and
+    gives no sizes. The same cover made of smaller weeds is spread more
+    evenly over the inter-row, of larger ones in fewer, bigger patches.
+    """
+    return {"0.05-0.30 m (default)": None, "small: 0.02-0.10 m": (0.02, 0.10), "large: 0.10-0.40 m": (0.10, 0.40)}
+
+
+def weed_size_whatif(sizes: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                     workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with smaller or larger weeds at the same cover (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, once per size range of ``sizes`` (label ->
+    ``weed_diameter_m``, None: the twin's; :func:`whatif_weed_sizes` by
+    default). The table's columns are those of :func:`template_width_whatif`,
+    with ``weeds`` first and the smallest and largest diameter after it.
+    """
+    sizes = whatif_weed_sizes() if sizes is None else dict(sizes)
+    if not sizes:
+        raise ValueError("sizes must name at least one weed size range")
+    ranges = {label: WEED_DIAMETER_M if d is None else check_weed_diameter(d) for label, d in sizes.items()}
+    cases = {label: (ranges[label][0], dict(weed_diameter_m=d)) for label, d in sizes.items()}
+    table = _check_whatif("weeds", "weed_diameter_min_m", cases, extra=_pattern_all_weed_ends_mm,
+                          per_offset=per_offset, step_m=step_m, seed=seed, workers=workers, progress=progress)
+    table.insert(2, "weed_diameter_max_m", [high for _, high in ranges.values()])
+    return table
+
+
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
@@ -795,13 +828,13 @@ def main(argv=None) -> int:
                                                  "about other points, with smaller yaws, with other bird's-eye "
                                                  "windows, with the histograms' literal maximum, with other "
                                                  "lenses, with narrower pattern templates, with the best of "
-                                                 "these joined and with less plant noise; the scatter the "
+                                                 "these joined, with less plant noise and with other weed sizes; the scatter the "
                                                  "plants' own noise makes; the pattern method's confidence against "
                                                  "its ceiling.")
     parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "combined", "noise",
-                                            "tail", "plants", "confidence"), default=None,
+                                            "weeds", "tail", "plants", "confidence"), default=None,
                         help="run one analysis only")
-    checks = "pivots, yaw, window, peak, lens, width, combined, noise"    # the analyses that run the reduced check
+    checks = "pivots, yaw, window, peak, lens, width, combined, noise, weeds"   # those that run the reduced check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -819,7 +852,8 @@ def main(argv=None) -> int:
               "window": (hist_window_whatif, "beyond_hist_window"), "peak": (hist_peak_whatif, "beyond_hist_peak"),
               "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width"),
               "combined": (combined_whatif, "beyond_combined"),
-              "noise": (plant_noise_whatif, "beyond_plant_noise_check")}
+              "noise": (plant_noise_whatif, "beyond_plant_noise_check"),
+              "weeds": (weed_size_whatif, "beyond_weed_size")}
     for name, (whatif, table_name) in checks.items():
         if args.only in (None, name):
             t0 = time.perf_counter()

@@ -45,13 +45,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import check_below, check_choice, check_finite, check_fraction, check_int, check_non_negative
+from ._validate import (check_below, check_choice, check_finite, check_fraction, check_int, check_non_negative,
+                        check_positive)
 from .camera import Camera
 from .crop import Crop
 from .segmentation import target_tint
 
 __all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
-           "load_sprite_set"]
+           "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
 
 #: How crop plants are laid into the scene (:class:`FieldTwin` ``plants``).
 PLANT_MODELS = ("flat", "standing")
@@ -61,6 +62,10 @@ PLANT_MODELS = ("flat", "standing")
 #: rotation" and "dither respect theoretical position".
 PLANT_DITHER_M = 0.012
 PLANT_ROTATION_DEG = 8.0
+
+#: Smallest and largest ground diameter of a weed, metres (:class:`FieldTwin`
+#: ``weed_diameter_m``); the paper shows its weeds (Figs. 10 and 11) and gives no sizes.
+WEED_DIAMETER_M = (0.05, 0.30)
 
 #: Largest rotation of a weed's image about its base, degrees.
 _WEED_ROTATION_DEG = 8.0
@@ -127,6 +132,18 @@ class _Sprite:
         return self.levels[int(np.argmin(ratios))]
 
 
+def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
+    """Return ``value`` as a (smallest, largest) pair of floats, raising unless 0 < smallest <= largest."""
+    try:
+        low, high = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (smallest, largest) pair in metres, got {name}={value!r}") from None
+    low, high = check_positive(low, f"{name}[0]"), check_positive(high, f"{name}[1]")
+    if low > high:
+        raise ValueError(f"{name} must have smallest <= largest, got {name}={value!r}")
+    return (low, high)
+
+
 @lru_cache(maxsize=8)
 def load_sprite_set(folder: str) -> tuple:
     """Load (and cache) the RGBA sprites of one folder of ``data/plants``."""
@@ -179,6 +196,10 @@ class FieldTwin:
         left-right symmetric about the sowing line (an analysis switch of
         :func:`rowlib.sensitivity.plant_noise_scatter`: the plants' own
         asymmetry moves the rows' lateral centroid from frame to frame).
+    weed_diameter_m : (float, float)
+        Smallest and largest ground diameter of a weed, metres, 0 < smallest
+        <= largest; each weed's is drawn between them, most near the
+        smallest (:data:`WEED_DIAMETER_M`, 0.05-0.30 m, by default).
     yaw_pivot_m : float, optional
         Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of the
         point the rows yaw about, where the offset is defined. The paper does
@@ -211,7 +232,7 @@ class FieldTwin:
     def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
                  vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None,
                  yaw_pivot_m=None, plant_dither_m=PLANT_DITHER_M, plant_rotation_deg=PLANT_ROTATION_DEG,
-                 mirrored_plants=False):
+                 mirrored_plants=False, weed_diameter_m=WEED_DIAMETER_M):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -232,6 +253,7 @@ class FieldTwin:
         self.seed = check_int(seed, "seed", 0)
         self.plants_dir = Path(plants_dir) if plants_dir is not None else PLANTS_DIR
         self.mirrored_plants = bool(mirrored_plants)
+        self.weed_diameter_m = check_weed_diameter(weed_diameter_m)
         self._plants = load_sprite_set(str(self.plants_dir / crop.name))
         if self.mirrored_plants:
             self._plants = tuple(_Sprite(_mirror_union(sp.levels[0])) for sp in self._plants)
@@ -560,7 +582,8 @@ class FieldTwin:
             across = rng.uniform(wid / 2, s - wid / 2, batch)
             rows = rng.integers(-6, 6, batch)
             xs = offset_m + rows * s + 0.5 * s + across + tan_yaw * (ys - self._pivot_y)
-            w_m = 0.05 + 0.25 * rng.random(batch) ** 2  # ground diameter of the weed
+            low, high = self.weed_diameter_m
+            w_m = low + (high - low) * rng.random(batch) ** 2  # ground diameter of the weed, most of them small
             idx = rng.integers(len(self._weeds), size=batch)
             aspect = np.array([self._weeds[i].aspect for i in idx])
             h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance

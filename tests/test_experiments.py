@@ -23,7 +23,7 @@ from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile,
                                 whatif_lenses, template_width_whatif, whatif_template_widths, combined_whatif,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
                                 whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity,
-                                plant_noise_whatif)
+                                plant_noise_whatif, weed_size_whatif)
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -79,6 +79,7 @@ def test_sweep_stores_offsets_as_a_tuple_of_floats():
     (dict(vp_noise_deg=-1.0), "vp_noise_deg"), (dict(vp_noise_deg=45.0), "vp_noise_deg"),
     (dict(plant_dither_m=-0.001), "plant_dither_m"), (dict(plant_dither_m=float("nan")), "plant_dither_m"),
     (dict(plant_rotation_deg=90.0), "plant_rotation_deg"), (dict(plant_rotation_deg=-1.0), "plant_rotation_deg"),
+    (dict(weed_diameter_m=(0.3, 0.1)), "weed_diameter_m"), (dict(weed_diameter_m=0.1), "weed_diameter_m"),
 ])
 def test_sweep_validation(kwargs, match):
     args = dict(crop="maize", condition="weed_5", offsets_m=(0.0,), per_offset=2) | kwargs
@@ -440,6 +441,22 @@ def test_sweep_plant_noise_reaches_the_twin():
     assert (twin.plant_dither_m, twin.plant_rotation_deg, twin.mirrored_plants) == (0.0, 0.0, True)
     # without dither or rotation the plants sit on their sowing lines: the frames differ from the default's
     assert not np.array_equal(twin.render(0.0).mask_crop, ex._setup(default)[0].render(0.0).mask_crop)
+
+
+def test_weed_size_whatif_gives_each_case_its_weeds(whatif_cases):
+    table = weed_size_whatif()
+    assert list(table.columns[:3]) == ["weeds", "weed_diameter_min_m", "weed_diameter_max_m"]
+    assert tuple(table.iloc[0, 1:3]) == rowlib.twin.WEED_DIAMETER_M
+    for row, (label, (low, changes)) in zip(table.itertuples(index=False), whatif_cases.items()):
+        sizes = changes["weed_diameter_m"]
+        assert (row.weed_diameter_min_m, row.weed_diameter_max_m) == (sizes or rowlib.twin.WEED_DIAMETER_M)
+    assert whatif_cases["0.05-0.30 m (default)"][1] == dict(weed_diameter_m=None)   # the twin as it is
+    sweep = Sweep("maize", "weed_40", (0.0,), per_offset=2, weed_diameter_m=[0.02, 0.1])
+    assert sweep.weed_diameter_m == (0.02, 0.1) and ex._setup(sweep)[0].weed_diameter_m == (0.02, 0.1)
+    with pytest.raises(ValueError, match="weed_diameter_m"):
+        weed_size_whatif({"inverted": (0.3, 0.1)})
+    with pytest.raises(ValueError, match="sizes"):
+        weed_size_whatif({})
 
 
 def test_plant_noise_whatif_runs_the_check_on_quieter_twins(whatif_cases):

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from rowlib import Camera, Crop, FieldTwin
+from rowlib.twin import WEED_DIAMETER_M
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +70,24 @@ def test_weed_cover_is_controlled(cam):
         assert img.params["weed_cover"] == pytest.approx(cover, abs=0.04)
     none = FieldTwin(cam, Crop.maize(), weed_cover=0.0, seed=2).render(0.0)
     assert not none.mask_weed.any() and none.params["n_weeds"] == 0
+
+
+def test_weed_diameter_sets_the_size_of_the_weeds_not_their_cover(cam):
+    default = FieldTwin(cam, Crop.maize(), weed_cover=0.4, seed=3)
+    explicit = FieldTwin(cam, Crop.maize(), weed_cover=0.4, seed=3, weed_diameter_m=WEED_DIAMETER_M)
+    assert np.array_equal(default.render(0.02).rgb, explicit.render(0.02).rgb)
+    small = FieldTwin(cam, Crop.maize(), weed_cover=0.4, seed=3, weed_diameter_m=(0.03, 0.06)).render(0.02)
+    large = FieldTwin(cam, Crop.maize(), weed_cover=0.4, seed=3, weed_diameter_m=(0.25, 0.35)).render(0.02)
+    for img in (small, large):
+        assert img.params["weed_cover"] == pytest.approx(0.4, abs=0.04)
+    # the same cover takes many more small weeds than large ones
+    assert small.params["n_weeds"] > 10 * large.params["n_weeds"]
+
+
+@pytest.mark.parametrize("bad", [(0.0, 0.1), (0.2, 0.1), (float("nan"), 0.1), (0.1,), 0.1, (0.05, -0.3)])
+def test_weed_diameter_rejects_bad_values(cam, bad):
+    with pytest.raises(ValueError, match="weed_diameter_m"):
+        FieldTwin(cam, Crop.maize(), weed_diameter_m=bad)
 
 
 def test_missing_and_double_plants(cam):
