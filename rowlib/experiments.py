@@ -170,6 +170,7 @@ class Sweep:
     plant_rotation_deg: float | None = None  # None: the twin's default (twin.PLANT_ROTATION_DEG)
     mirrored_plants: bool = False
     weed_diameter_m: tuple | None = None     # (smallest, largest); None: the twin's (twin.WEED_DIAMETER_M)
+    plant_scale: float | None = None         # factor on the crop's plant height and width; None: the crop's own
 
     def __post_init__(self):
         check_choice(self.condition, "condition", sorted(CONDITIONS))
@@ -193,9 +194,24 @@ class Sweep:
         object.__setattr__(self, "mirrored_plants", bool(self.mirrored_plants))
         if self.weed_diameter_m is not None:
             object.__setattr__(self, "weed_diameter_m", check_weed_diameter(self.weed_diameter_m))
+        if self.plant_scale is not None:
+            object.__setattr__(self, "plant_scale", check_positive(self.plant_scale, "plant_scale"))
+            try:
+                self.crop_model()
+            except ValueError as exc:
+                raise ValueError(f"plant_scale={self.plant_scale!r} makes the {self.crop} plants too wide: "
+                                 f"{exc}") from None
 
     def tasks(self):
         return [(self, off) for off in self.offsets_m]
+
+    def crop_model(self) -> Crop:
+        """The sweep's :class:`~rowlib.crop.Crop`, its plants scaled by ``plant_scale`` (twin and methods alike)."""
+        crop = Crop.by_name(self.crop)
+        if self.plant_scale is None:
+            return crop
+        return dataclasses.replace(crop, plant_height_m=crop.plant_height_m * self.plant_scale,
+                                   plant_width_m=crop.plant_width_m * self.plant_scale)
 
     def key(self, offset_m: float) -> str:
         spec = dataclasses.asdict(self) | {"offsets_m": None, "offset_m": offset_m, "code": code_fingerprint()}
@@ -223,7 +239,7 @@ def _setup(sweep: Sweep):
     camera = Camera.paper().resized(sweep.size)
     if sweep.lens_dist is not None:
         camera = camera.with_distortion(sweep.lens_dist)
-    crop = Crop.by_name(sweep.crop)
+    crop = sweep.crop_model()
     cond = CONDITIONS[sweep.condition]
     noise = {name: getattr(sweep, name) for name in ("plant_dither_m", "plant_rotation_deg", "weed_diameter_m")
              if getattr(sweep, name) is not None}

@@ -36,7 +36,9 @@ written by ``make whatif``). :func:`plant_noise_whatif` runs the whole
 reduced check on such quieter twins: the one calibration of the twin's
 plants that the paper's wording leaves open (``beyond_plant_noise_check.csv``);
 :func:`weed_size_whatif` does the same with smaller and larger weeds at the
-same cover, the calibration of the weeds (``beyond_weed_size.csv``).
+same cover, the calibration of the weeds (``beyond_weed_size.csv``), and
+:func:`plant_size_whatif` with smaller and larger plants, whose size the
+methods know (``beyond_plant_size.csv``).
 
 :func:`error_tails` measures how much of the precision of Tables 1-4 comes
 from a few frames far off (``beyond_error_tail.csv``).
@@ -752,6 +754,39 @@ def weed_size_whatif(sizes: dict | None = None, *, per_offset: int = 12, step_m:
     return table
 
 
+def whatif_plant_sizes() -> dict:
+    """Candidate plant sizes, label -> factor on the crop's plant height and width (None: the crop's own).
+
+    The paper gives its plants' heights ("about 50 cm" maize, "about 30 cm"
+    soybean) and no widths; the crops' plants are 0.50 x 0.40 m and
+    0.30 x 0.25 m (:meth:`~rowlib.crop.Crop.maize`,
+    :meth:`~rowlib.crop.Crop.soybean`), and every method knows them. A
+    factor scales both, in the twin and for the methods, as a user would
+    measure their own plants at another growth stage.
+    """
+    return {"as the crop's (default)": None, "0.75 of it": 0.75, "1.25 of it": 1.25}
+
+
+def plant_size_whatif(sizes: dict | None = None, *, per_offset: int = 12, step_m: float = 0.02, seed: int = 0,
+                      workers=None, progress: bool = False) -> pd.DataFrame:
+    """The reproduction check with smaller or larger plants (beyond the paper).
+
+    As :func:`yaw_pivot_whatif`, once per factor of ``sizes`` (label ->
+    ``plant_scale`` of :class:`~rowlib.experiments.Sweep`, None: the crop's
+    own size; :func:`whatif_plant_sizes` by default). The pattern templates
+    follow, since their width is measured on the twin's rows. The table's
+    columns are those of :func:`template_width_whatif`, with ``plants`` and
+    ``plant_scale`` first.
+    """
+    sizes = whatif_plant_sizes() if sizes is None else dict(sizes)
+    if not sizes:
+        raise ValueError("sizes must name at least one plant size")
+    cases = {label: (1.0 if f is None else check_positive(f, "plant_scale"), dict(plant_scale=f))
+             for label, f in sizes.items()}
+    return _check_whatif("plants", "plant_scale", cases, extra=_pattern_all_weed_ends_mm, per_offset=per_offset,
+                         step_m=step_m, seed=seed, workers=workers, progress=progress)
+
+
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
     """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
@@ -828,13 +863,13 @@ def main(argv=None) -> int:
                                                  "about other points, with smaller yaws, with other bird's-eye "
                                                  "windows, with the histograms' literal maximum, with other "
                                                  "lenses, with narrower pattern templates, with the best of "
-                                                 "these joined, with less plant noise and with other weed sizes; the scatter the "
-                                                 "plants' own noise makes; the pattern method's confidence against "
-                                                 "its ceiling.")
+                                                 "these joined, with less plant noise, with other weed sizes "
+                                                 "and with other plant sizes; the scatter the plants' own noise "
+                                                 "makes; the pattern method's confidence against its ceiling.")
     parser.add_argument("--only", choices=("pivots", "yaw", "window", "peak", "lens", "width", "combined", "noise",
-                                            "weeds", "tail", "plants", "confidence"), default=None,
+                                            "weeds", "sizes", "tail", "plants", "confidence"), default=None,
                         help="run one analysis only")
-    checks = "pivots, yaw, window, peak, lens, width, combined, noise, weeds"   # those that run the reduced check
+    checks = "pivots, yaw, window, peak, lens, width, combined, noise, weeds, sizes"   # those running the check
     parser.add_argument("--per-offset", type=int, default=12, help=f"{checks}: frames per displacement (as make check)")
     parser.add_argument("--step-m", type=float, default=0.02, help=f"{checks}: displacement step, metres (as make check)")
     parser.add_argument("--frames", type=int, default=40, help="plants, confidence: frames per crop and offset")
@@ -853,7 +888,7 @@ def main(argv=None) -> int:
               "lens": (lens_whatif, "beyond_lens"), "width": (template_width_whatif, "beyond_template_width"),
               "combined": (combined_whatif, "beyond_combined"),
               "noise": (plant_noise_whatif, "beyond_plant_noise_check"),
-              "weeds": (weed_size_whatif, "beyond_weed_size")}
+              "weeds": (weed_size_whatif, "beyond_weed_size"), "sizes": (plant_size_whatif, "beyond_plant_size")}
     for name, (whatif, table_name) in checks.items():
         if args.only in (None, name):
             t0 = time.perf_counter()

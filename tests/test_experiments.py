@@ -23,7 +23,7 @@ from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile,
                                 whatif_lenses, template_width_whatif, whatif_template_widths, combined_whatif,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
                                 whatif_yaw_ranges, yaw_pivot_whatif, yaw_range_whatif, yaw_sensitivity,
-                                plant_noise_whatif, weed_size_whatif)
+                                plant_noise_whatif, plant_size_whatif, weed_size_whatif)
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -80,6 +80,7 @@ def test_sweep_stores_offsets_as_a_tuple_of_floats():
     (dict(plant_dither_m=-0.001), "plant_dither_m"), (dict(plant_dither_m=float("nan")), "plant_dither_m"),
     (dict(plant_rotation_deg=90.0), "plant_rotation_deg"), (dict(plant_rotation_deg=-1.0), "plant_rotation_deg"),
     (dict(weed_diameter_m=(0.3, 0.1)), "weed_diameter_m"), (dict(weed_diameter_m=0.1), "weed_diameter_m"),
+    (dict(plant_scale=0.0), "plant_scale"), (dict(plant_scale=2.0), "plant_scale=2.0 makes the maize plants too wide"),
 ])
 def test_sweep_validation(kwargs, match):
     args = dict(crop="maize", condition="weed_5", offsets_m=(0.0,), per_offset=2) | kwargs
@@ -457,6 +458,33 @@ def test_weed_size_whatif_gives_each_case_its_weeds(whatif_cases):
         weed_size_whatif({"inverted": (0.3, 0.1)})
     with pytest.raises(ValueError, match="sizes"):
         weed_size_whatif({})
+
+
+def test_plant_scale_reaches_the_twin_and_the_templates():
+    default = Sweep("soybean", "weed_5", (0.0,), per_offset=2)
+    larger = Sweep("soybean", "weed_5", (0.0,), per_offset=2, plant_scale=1.25)
+    assert default.crop_model() == Crop.soybean()
+    crop = larger.crop_model()
+    assert (crop.plant_height_m, crop.plant_width_m) == pytest.approx((1.25 * 0.30, 1.25 * 0.25))
+    assert crop.row_spacing_m == Crop.soybean().row_spacing_m
+    twin, _, algorithms = ex._setup(larger)
+    assert twin.crop == crop
+    # the templates follow the wider rows the larger plants make
+    def pattern_width(algs):
+        return next(a for v, a in algs if v.algorithm == "Pattern").plant_width_m
+    assert pattern_width(algorithms) > pattern_width(ex._setup(default)[2])
+
+
+def test_plant_size_whatif_scales_the_plants_of_each_case(whatif_cases):
+    table = plant_size_whatif()
+    assert list(table.columns[:2]) == ["plants", "plant_scale"]
+    assert table["plant_scale"].tolist() == [1.0, 0.75, 1.25]
+    assert [c for _, c in whatif_cases.values()] == [dict(plant_scale=None), dict(plant_scale=0.75),
+                                                     dict(plant_scale=1.25)]
+    with pytest.raises(ValueError, match="plant_scale"):
+        plant_size_whatif({"none": 0.0})
+    with pytest.raises(ValueError, match="sizes"):
+        plant_size_whatif({})
 
 
 def test_plant_noise_whatif_runs_the_check_on_quieter_twins(whatif_cases):
