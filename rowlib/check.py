@@ -87,8 +87,9 @@ def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, c
     ``options`` are fields of :class:`~rowlib.experiments.Sweep` (and so of
     the twin it builds): ``yaw_pivot_m``, ``vp_noise_deg``, ``variants``,
     ``lens_dist``, ``plant_dither_m``, ``plant_rotation_deg``,
-    ``mirrored_plants``; None keeps a default. Variants with options must
-    keep the seven (algorithm, variant) rows of the tables.
+    ``mirrored_plants``, ``weed_diameter_m``, ``plant_scale``; None keeps a
+    default. Variants with options must keep the seven (algorithm, variant)
+    rows of the tables.
     """
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
     options = {name: value for name, value in options.items() if value is not None}

@@ -33,8 +33,8 @@ position, which the plants' dither, rotation and asymmetric shapes
 ``mirrored_plants``) make; it measures each method with them switched off in
 turn (``results/tables/beyond_plant_noise.csv``, also
 written by ``make whatif``). :func:`plant_noise_whatif` runs the whole
-reduced check on such quieter twins: the one calibration of the twin's
-plants that the paper's wording leaves open (``beyond_plant_noise_check.csv``);
+reduced check on such quieter twins, a calibration of the twin's plants
+that the paper's wording leaves open (``beyond_plant_noise_check.csv``);
 :func:`weed_size_whatif` does the same with smaller and larger weeds at the
 same cover, the calibration of the weeds (``beyond_weed_size.csv``), and
 :func:`plant_size_whatif` with smaller and larger plants, whose size the
@@ -79,7 +79,8 @@ __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_
            "ground_yaw_for_image_angle", "hist_window_whatif", "whatif_hist_windows", "hist_peak_whatif", "error_tails",
            "folded_profile", "profile_shape", "LINE_HALF_WIDTH", "row_profiles", "profile_summary",
            "whatif_lenses", "lens_whatif", "whatif_template_widths", "template_width_whatif",
-           "combined_whatif"]
+           "combined_whatif", "whatif_plant_noise", "plant_noise_whatif", "whatif_weed_sizes", "weed_size_whatif",
+           "whatif_plant_sizes", "plant_size_whatif"]
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
 PLANT_NOISE_SETTINGS = {
@@ -678,11 +679,11 @@ def whatif_plant_noise() -> dict:
     axial flip ... and dither respect theoretical position" and gives no
     sizes; the twin's defaults are a 12 mm dither and rotations up to 8
     degrees (:data:`~rowlib.twin.PLANT_DITHER_M`,
-    :data:`~rowlib.twin.PLANT_ROTATION_DEG`). This is the global, per-crop
-    calibration of the twin that issue 3 allows. The cases halve both,
-    remove both, remove both and make every sprite symmetric, and last the
-    same without the rows' yaw: the cleanest twin these switches give, a
-    bound rather than a candidate.
+    :data:`~rowlib.twin.PLANT_ROTATION_DEG`). Changing them is a global
+    calibration of the twin (one model per crop), not a per-cell one. The
+    cases halve both, remove both, remove both and make every sprite
+    symmetric, and last the same without the rows' yaw: the cleanest twin
+    these switches give, a bound rather than a candidate.
     """
     clean = dict(plant_dither_m=0.0, plant_rotation_deg=0.0)
     return {"as drawn (default)": {},
