@@ -47,7 +47,7 @@ bench: $(STAMP)  ## time the fast path against the reference in one run (CI smok
 check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
 	$(PY) -m rowlib.check
 
-whatif: $(STAMP)  ## analyses beyond the paper (~60 min): yaw pivots and ranges, bird's-eye windows, histogram peaks, lenses, template widths, the best joined, quieter plants, weed and plant sizes, error tails, plant noise, pattern confidence; results/tables/beyond_*.csv
+whatif: $(STAMP)  ## analyses beyond the paper (~70 min): yaw pivots and ranges, bird's-eye windows, histogram peaks, lenses, template widths, the best joined, quieter plants, weed and plant sizes, error tails, plant noise, pattern confidence; results/tables/beyond_*.csv
 	$(PY) -m rowlib.sensitivity
 
 clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
