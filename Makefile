@@ -27,14 +27,14 @@ $(STAMP): environment.txt pyproject.toml
 	touch $@
 
 plants: $(STAMP)  ## regenerate the procedural plant and weed sprites in data/plants/
-	$(PY) -m rowlib.sprites data/plants
+	$(PY) -m rowlib.twin.sprites data/plants
 
 figures: $(EXECUTED)  ## execute every notebook: results/notebooks, results/tables, results/figures
 
 # per-notebook papermill parameters (the threshold explorer needs a live front end)
 PARAMS_01_segmentation := -p interactive False
 
-results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py)
+results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py rowlib/*/*.py)
 	@mkdir -p results/notebooks
 	$(PAPERMILL) $(PARAMS_$*) $< $@.tmp.ipynb && mv $@.tmp.ipynb $@
 
@@ -45,10 +45,10 @@ bench: $(STAMP)  ## time the fast path against the reference in one run (CI smok
 	$(PY) bench/bench.py $(BENCH_ARGS)
 
 check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
-	$(PY) -m rowlib.check
+	$(PY) -m rowlib.study.check
 
 whatif: $(STAMP)  ## analyses beyond the paper (~70 min): yaw pivots and ranges, bird's-eye windows, histogram peaks, lenses, template widths, the best joined, quieter plants, weed and plant sizes, error tails, plant noise, pattern confidence; results/tables/beyond_*.csv
-	$(PY) -m rowlib.sensitivity
+	$(PY) -m rowlib.study.sensitivity
 
 clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache

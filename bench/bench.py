@@ -23,8 +23,8 @@ import cv2
 import pandas as pd
 
 from rowlib.fastpath import ENGINES
-from rowlib.results import atomic_write
-from rowlib.timing import bench_table, machine_description
+from rowlib.study.results import atomic_write
+from rowlib.study.timing import bench_table, machine_description
 
 #: Targets of issue 4 at 240x320 (median per frame): (max fast us, min speedup).
 TARGETS = {("Pattern", "20 Lines"): (150.0, 15.0), ("Pattern", "All Lines"): (1500.0, None)}

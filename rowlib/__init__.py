@@ -22,14 +22,15 @@ Conventions, used everywhere in the package
 - Lab colours are true CIE L*a*b* units (D65), not OpenCV's 8-bit encoding.
 - Randomness enters through a ``seed``; the same seed gives the same images.
 
-Modules, by paper section
--------------------------
-camera (2.2, 2.3.3 geometry), crop (2.4), segmentation and explore (2.1, 1.1),
-sprites and twin (2.4), measurement, multiband (2.3.1), single_histogram
-(2.3.2), pattern (2.3.3-2.3.4), guidance (Fig. 8), metrics and experiments
-(2.5, 3.1-3.3), check (Tables 1-8 against the paper), timing and fastpath
-(3.4), selfcal and crbd (real images, beyond the paper), paper (the published
-tables, for comparison only).
+Layout
+------
+The top-level modules are the per-frame core, what a cultivator runs: camera
+(2.2, 2.3.3 geometry), crop (2.4), segmentation (2.1), measurement, multiband
+(2.3.1), single_histogram (2.3.2), pattern (2.3.3-2.3.4), guidance (Fig. 8),
+fastpath (3.4) and selfcal (real images, beyond the paper). They import numpy,
+OpenCV and scipy only. :mod:`rowlib.twin` holds the digital twin (2.4) and
+:mod:`rowlib.study` what evaluates (the experiments, the paper's tables and
+the check, timing, the real-image benchmark); the core never imports them.
 """
 
 from .camera import PAPER_DIST, Camera
@@ -49,7 +50,6 @@ from .multiband import MultiBandHistogram
 from .pattern import PatternMatcher
 from .selfcal import RowFit, fit_rows
 from .single_histogram import SingleHistogram
-from .twin import FieldTwin, TwinImage
 
 __all__ = [
     "Camera",
@@ -62,8 +62,6 @@ __all__ = [
     "modified_excess_green",
     "threshold_otsu",
     "segment_index",
-    "FieldTwin",
-    "TwinImage",
     "Measurement",
     "NO_PATTERN",
     "MultiBandHistogram",

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from skimage.filters import threshold_otsu as _skimage_otsu
 
 from ._validate import check_finite, check_positive, check_rgb
 
@@ -226,7 +225,13 @@ def modified_excess_green(rgb):
 
 
 def threshold_otsu(index):
-    """Otsu's threshold of a grey-level index image (scikit-image's implementation).
+    """Otsu's threshold of a grey-level index image.
+
+    The same threshold as ``skimage.filters.threshold_otsu`` (the tests
+    compare the two): a 256-bin histogram over the image's range for a float
+    image, one bin per value for an integer image, and the bin centre that
+    maximises the between-class variance. Written here with numpy so that the
+    per-frame core needs no scikit-image.
 
     Returns
     -------
@@ -239,7 +244,22 @@ def threshold_otsu(index):
         raise ValueError("index must be finite everywhere (found NaN or inf)")
     if index.min() == index.max():
         return float(index.min())
-    return float(_skimage_otsu(index))
+    values = index.reshape(-1)
+    if np.issubdtype(values.dtype, np.integer):
+        low = int(values.min())
+        counts = np.bincount((values.astype(np.int64) - low)).astype(np.float32)
+        centres = np.arange(low, low + counts.size)
+    else:
+        counts, edges = np.histogram(values, bins=256)
+        counts = counts.astype(np.float32)
+        centres = (edges[:-1] + edges[1:]) / 2.0
+    # class weights and means for every threshold, then the between-class variance
+    weight1 = np.cumsum(counts)
+    weight2 = np.cumsum(counts[::-1])[::-1]
+    mean1 = np.cumsum(counts * centres) / weight1
+    mean2 = (np.cumsum((counts * centres)[::-1]) / weight2[::-1])[::-1]
+    variance12 = weight1[:-1] * weight2[1:] * (mean1[:-1] - mean2[1:]) ** 2
+    return float(centres[np.argmax(variance12)])
 
 
 def segment_index(index):

@@ -710,7 +710,7 @@ def fit_rows(
     Parameters
     ----------
     mask : (H, W) bool ndarray
-        Plant mask (True = plant), e.g. from :func:`rowlib.crbd.segment_crbd`.
+        Plant mask (True = plant), e.g. from :func:`rowlib.study.crbd.segment_crbd`.
     lines : int or sequence of int
         Image lines analysed by the fine search: a count (spread evenly from
         ``top_fraction * H`` to the bottom line) or explicit line indices.

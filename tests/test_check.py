@@ -2,11 +2,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rowlib.check import (COUNTED_TABLES, ROW_ORDER, TABLE_SPECS, check_report, compare_with_paper, evaluate_claims,
+from rowlib.study.check import (COUNTED_TABLES, ROW_ORDER, TABLE_SPECS, check_report, compare_with_paper, evaluate_claims,
                           paper_layout, paper_sweeps, tolerance)
-from rowlib.check import main as check_main
-from rowlib.experiments import SERIES
-from rowlib.paper import load_paper_tables
+from rowlib.study.check import main as check_main
+from rowlib.study.sweeps import SERIES
+from rowlib.study.paper import load_paper_tables
 
 
 def paper_as_summary(scale_precision=1.0, shift_r2=0.0, shift_conf=0.0):

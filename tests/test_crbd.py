@@ -1,4 +1,4 @@
-"""Tests of rowlib.crbd: CRBD files, the CRDA score and the command line.
+"""Tests of rowlib.study.crbd: CRBD files, the CRDA score and the command line.
 
 The benchmark itself is never part of the repository: the tests that need it
 read it from ``../shared/crbd-train`` next to the repo and skip when absent.
@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from rowlib import crbd
-from rowlib.crbd import GroundTruth, crda
+from rowlib.study import crbd
+from rowlib.study.crbd import GroundTruth, crda
 
 CRBD = crbd.DEFAULT_CRBD_DIR
 needs_crbd = pytest.mark.skipif(
@@ -205,7 +205,7 @@ def test_classification_covers_images():
 
 def run_cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "rowlib.crbd", *map(str, args)], capture_output=True, text=True, cwd=crbd.REPO_ROOT
+        [sys.executable, "-m", "rowlib.study.crbd", *map(str, args)], capture_output=True, text=True, cwd=crbd.REPO_ROOT
     )
 
 

@@ -3,7 +3,7 @@
 import pandas as pd
 import pytest
 
-from rowlib.experiments import VARIANTS, Sweep, run_sweeps
+from rowlib.study.sweeps import VARIANTS, Sweep, run_sweeps
 
 distributed = pytest.importorskip(
     "distributed", reason="dask.distributed is not installed (pip install dask distributed, see environment.txt)"

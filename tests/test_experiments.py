@@ -14,11 +14,12 @@ import pytest
 
 import rowlib.camera
 import rowlib.twin
-import rowlib.experiments as ex
-from rowlib.crbd import DEFAULT_CRBD_DIR
-from rowlib import Camera, Crop, FieldTwin
-from rowlib.experiments import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile, profile_shape, profile_summary,
+import rowlib.study.sweeps as ex
+from rowlib.study.crbd import DEFAULT_CRBD_DIR
+from rowlib import Camera, Crop
+from rowlib.twin import FieldTwin
+from rowlib.study.sweeps import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
+from rowlib.study.sensitivity import (CONFIDENCE_SETTINGS, band_cover, folded_profile, profile_shape, profile_summary,
                                 row_profiles, ground_yaw_for_image_angle, hist_window_whatif, lens_whatif,
                                 whatif_lenses, template_width_whatif, whatif_template_widths, combined_whatif,
                                 pattern_confidence_ceiling, plant_noise_scatter, whatif_hist_windows, whatif_pivots,
@@ -185,7 +186,7 @@ def test_default_worker_pool_survives_opencv_in_the_parent():
         import cv2, numpy as np
         cv2.setNumThreads(4)
         cv2.warpPerspective(np.zeros((240, 320), np.uint8), np.eye(3), (320, 240))
-        from rowlib.experiments import Sweep, Variant, run_sweeps
+        from rowlib.study.sweeps import Sweep, Variant, run_sweeps
         sweep = Sweep("soybean", "weed_5", offsets_m=(-0.05, 0.05), per_offset=2,
                       variants=(Variant("Hist", "No Dist."),))
         print(len(run_sweeps([sweep], workers=2, cache_dir=None, progress=False)))
@@ -424,7 +425,7 @@ def whatif_cases(monkeypatch):
         seen.update(cases)
         return pd.DataFrame({label: list(cases), parameter: [v for v, _ in cases.values()]})
 
-    monkeypatch.setattr(rowlib.sensitivity, "_check_whatif", fake_check)
+    monkeypatch.setattr(rowlib.study.sensitivity, "_check_whatif", fake_check)
     return seen
 
 
@@ -561,7 +562,7 @@ def test_combined_whatif_joins_the_pivot_and_the_template_width(whatif_cases):
 @pytest.mark.parametrize("argv, name", [(["--only", "width", "--per-offset", "0"], "per_offset"),
                                         (["--only", "plants", "--frames", "1"], "frames")])
 def test_sensitivity_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, argv, name):
-    assert rowlib.sensitivity.main(argv + ["--out", str(tmp_path)]) == 2
+    assert rowlib.study.sensitivity.main(argv + ["--out", str(tmp_path)]) == 2
     assert f"error: {name} must" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 

@@ -3,13 +3,15 @@
 import numpy as np
 import pytest
 
-from rowlib import Camera, Crop, FieldTwin, segment_lab
-from rowlib.experiments import VARIANTS
+from rowlib import Camera, Crop, segment_lab
+
+from rowlib.twin import FieldTwin
+from rowlib.study.sweeps import VARIANTS
 from rowlib.fastpath import ENGINES, LUT_SIZE, FastGuidance, segment_lut, segmentation_lut
 from rowlib.guidance import Guidance
 from rowlib.measurement import NO_PATTERN
 from rowlib.segmentation import WIDE_RADIUS_AB
-from rowlib.timing import VARIANT_GUIDANCE
+from rowlib.study.timing import VARIANT_GUIDANCE
 
 VARIANT_KWARGS = VARIANT_GUIDANCE  # the seven rows of the tables, as Guidance arguments
 

@@ -1,7 +1,9 @@
 import numpy as np
 import pytest
 
-from rowlib import Camera, Crop, FieldTwin, segment_lab
+from rowlib import Camera, Crop, segment_lab
+
+from rowlib.twin import FieldTwin
 from rowlib.guidance import METHODS, Guidance
 from rowlib.measurement import NO_PATTERN, Measurement
 from rowlib.multiband import MultiBandHistogram

@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rowlib.metrics import METRICS, confidence_threshold, error_tail, precision_mm, summarize
+from rowlib.study.metrics import METRICS, confidence_threshold, error_tail, precision_mm, summarize
 
 
 # ---------------------------------------------------------------- precision_mm

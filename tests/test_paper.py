@@ -1,9 +1,9 @@
-"""Tests for rowlib.paper: the transcription of Tables 1-9 and its loader."""
+"""Tests for rowlib.study.paper: the transcription of Tables 1-9 and its loader."""
 
 import pandas as pd
 import pytest
 
-from rowlib.paper import (
+from rowlib.study.paper import (
     ALGORITHM_ORDER,
     CONDITIONS,
     PAPER_TABLES,

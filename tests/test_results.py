@@ -4,7 +4,7 @@ import stat
 import pandas as pd
 import pytest
 
-from rowlib.results import atomic_write, save_table
+from rowlib.study.results import atomic_write, save_table
 
 
 def _mode(path):

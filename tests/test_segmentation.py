@@ -3,7 +3,7 @@ import pytest
 from skimage.color import rgb2lab
 
 from rowlib import excess_green, modified_excess_green, rgb_to_lab, segment_index, segment_lab, target_tint
-from rowlib.explore import SegmentationExplorer, overlay_mask
+from rowlib.study.explore import SegmentationExplorer, overlay_mask
 
 SOIL = (120, 90, 70)
 CROP = (70, 150, 50)

@@ -1,4 +1,4 @@
-"""Tests for rowlib.sprites: the procedural plant sprites of the digital twin."""
+"""Tests for rowlib.twin.sprites: the procedural plant sprites of the digital twin."""
 
 import csv
 
@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from rowlib.sprites import load_sprites, main, make_maize, make_soybean, make_weed, write_sprites
+from rowlib.twin.sprites import load_sprites, main, make_maize, make_soybean, make_weed, write_sprites
 
 MAKERS = {"maize": make_maize, "soybean": make_soybean, "weed": make_weed}
 SEEDS = range(12)

@@ -1,12 +1,12 @@
-"""rowlib.timing: the helpers and tables work; no timing assertions (times are not tested)."""
+"""rowlib.study.timing: the helpers and tables work; no timing assertions (times are not tested)."""
 
 import numpy as np
 import pytest
 
 from rowlib import Camera, Crop
 from rowlib.fastpath import ENGINES
-from rowlib.paper import ALGORITHM_ORDER
-from rowlib.timing import (
+from rowlib.study.paper import ALGORITHM_ORDER
+from rowlib.study.timing import (
     OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, flop_per_frame, machine_description,
     time_per_frame, timing_table,
 )

@@ -1,7 +1,9 @@
 import numpy as np
 import pytest
 
-from rowlib import Camera, Crop, FieldTwin
+from rowlib import Camera, Crop
+
+from rowlib.twin import FieldTwin
 from rowlib.twin import WEED_DIAMETER_M
 
 

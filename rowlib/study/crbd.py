@@ -8,8 +8,8 @@ files, implements CRDA exactly as the benchmark defines it, runs the
 self-calibrating pattern search of :mod:`rowlib.selfcal` on its images and
 offers a command line::
 
-    python -m rowlib.crbd predict IMAGES_DIR OUT_DIR
-    python -m rowlib.crbd score PRED_DIR GT_DIR
+    python -m rowlib.study.crbd predict IMAGES_DIR OUT_DIR
+    python -m rowlib.study.crbd score PRED_DIR GT_DIR
 
 The project never bundles CRBD: every function takes the folder as an argument
 (default :data:`DEFAULT_CRBD_DIR`, ``../shared/crbd-train`` next to the repo).
@@ -43,10 +43,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import check_fraction, check_positive, check_rgb
-from .results import atomic_write
-from .segmentation import excess_green, segment_index
-from .selfcal import RowFit, fit_rows
+from .._validate import check_fraction, check_positive, check_rgb
+from .._io import atomic_write
+from ..segmentation import excess_green, segment_index
+from ..selfcal import RowFit, fit_rows
 
 __all__ = [
     "REPO_ROOT",
@@ -81,7 +81,7 @@ __all__ = [
 ]
 
 #: The repository root (the folder holding ``rowlib/``); paths are relative to it.
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 #: Where the CRBD tuning split lives by default: ``../shared/crbd-train`` next to the repo.
 DEFAULT_CRBD_DIR = REPO_ROOT.parent / "shared" / "crbd-train"
@@ -779,7 +779,7 @@ def main(argv=None) -> int:
     Returns the exit status: 0 on success, 2 on a bad folder or file (with a
     message on stderr naming it).
     """
-    parser = argparse.ArgumentParser(prog="python -m rowlib.crbd", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m rowlib.study.crbd", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("predict", help="fit the rows of every image; write crop_row_NNN.txt files")
     p.add_argument("images_dir", help="folder of crop_row_NNN.JPG images")

@@ -36,15 +36,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._validate import check_below, check_choice, check_non_negative, check_positive
-from .camera import Camera
-from .crop import Crop
-from .multiband import MultiBandHistogram
-from .pattern import PatternMatcher
+from .._validate import check_below, check_choice, check_non_negative, check_positive
+from ..camera import Camera
+from ..crop import Crop
+from ..multiband import MultiBandHistogram
+from ..pattern import PatternMatcher
 from .results import REPO_ROOT, RESULTS_DIR, atomic_write
-from .segmentation import WIDE_RADIUS_AB, segment_lab
-from .single_histogram import SingleHistogram
-from .twin import PLANT_MODELS, PLANTS_DIR, FieldTwin, check_weed_diameter
+from ..segmentation import WIDE_RADIUS_AB, segment_lab
+from ..single_histogram import SingleHistogram
+from ..twin.field import PLANT_MODELS, PLANTS_DIR, FieldTwin, check_weed_diameter
 
 __all__ = [
     "Condition", "CONDITIONS", "SERIES", "Variant", "VARIANTS", "Sweep", "offsets_for",
@@ -220,13 +220,18 @@ class Sweep:
         return hashlib.sha1(blob).hexdigest()[:20]
 
 
+#: The files whose code makes a sweep's numbers, relative to ``rowlib/``.
+_FINGERPRINTED = ("camera.py", "crop.py", "segmentation.py", "measurement.py", "multiband.py",
+                  "single_histogram.py", "pattern.py", "_validate.py", "twin/field.py", "twin/sprites.py",
+                  "study/sweeps.py")
+
+
 @lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Hash of the code and sprites that make a sweep's numbers."""
     h = hashlib.sha1()
-    for name in ("camera", "crop", "twin", "sprites", "segmentation", "measurement", "multiband",
-                 "single_histogram", "pattern", "experiments", "_validate"):
-        h.update((REPO_ROOT / "rowlib" / f"{name}.py").read_bytes())
+    for name in _FINGERPRINTED:
+        h.update((REPO_ROOT / "rowlib" / name).read_bytes())
     for path in sorted(PLANTS_DIR.rglob("*.png")):
         h.update(path.name.encode())
         h.update(path.read_bytes())

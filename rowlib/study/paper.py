@@ -34,7 +34,7 @@ __all__ = [
 ]
 
 #: The transcription of Tables 1-9 (long form, one printed number per row).
-PAPER_TABLES = Path(__file__).resolve().parent.parent / "data" / "paper" / "tables.csv"
+PAPER_TABLES = Path(__file__).resolve().parents[2] / "data" / "paper" / "tables.csv"
 
 #: The rows of every table, in the paper's order: (algorithm, variant).
 ALGORITHM_ORDER = [

@@ -14,8 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ._validate import check_rgb
-from .segmentation import DEFAULT_RADIUS_AB, segment_lab, target_tint
+from .._validate import check_rgb
+from ..segmentation import DEFAULT_RADIUS_AB, segment_lab, target_tint
 
 __all__ = ["SegmentationExplorer", "overlay_mask"]
 

@@ -45,11 +45,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validate import (check_below, check_choice, check_finite, check_fraction, check_int, check_non_negative,
+from .._validate import (check_below, check_choice, check_finite, check_fraction, check_int, check_non_negative,
                         check_positive)
-from .camera import Camera
-from .crop import Crop
-from .segmentation import target_tint
+from ..camera import Camera
+from ..crop import Crop
+from ..segmentation import target_tint
 
 __all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
@@ -70,7 +70,7 @@ WEED_DIAMETER_M = (0.05, 0.30)
 #: Largest rotation of a weed's image about its base, degrees.
 _WEED_ROTATION_DEG = 8.0
 
-PLANTS_DIR = Path(__file__).resolve().parent.parent / "data" / "plants"
+PLANTS_DIR = Path(__file__).resolve().parents[2] / "data" / "plants"
 
 #: Margin in pixels of the ideal canvas around the image, so that the barrel
 #: distortion, which sees beyond the pinhole frame, still finds content.
@@ -147,7 +147,7 @@ def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
 @lru_cache(maxsize=8)
 def load_sprite_set(folder: str) -> tuple:
     """Load (and cache) the RGBA sprites of one folder of ``data/plants``."""
-    # imported here so that ``python -m rowlib.sprites`` does not find the
+    # imported here so that ``python -m rowlib.twin.sprites`` does not find the
     # module already imported by the package
     from .sprites import load_sprites
 
@@ -194,7 +194,7 @@ class FieldTwin:
     mirrored_plants : bool
         Replace each crop sprite by the union of itself and its mirror image,
         left-right symmetric about the sowing line (an analysis switch of
-        :func:`rowlib.sensitivity.plant_noise_scatter`: the plants' own
+        :func:`rowlib.study.sensitivity.plant_noise_scatter`: the plants' own
         asymmetry moves the rows' lateral centroid from frame to frame).
     weed_diameter_m : (float, float)
         Smallest and largest ground diameter of a weed, metres, 0 < smallest
@@ -204,7 +204,7 @@ class FieldTwin:
         Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of the
         point the rows yaw about, where the offset is defined. The paper does
         not say; by default (None) the ground point at the image centre.
-        :mod:`rowlib.sensitivity` measures how the reproduction depends on it.
+        :mod:`rowlib.study.sensitivity` measures how the reproduction depends on it.
     shading : bool
         Add partial shadows and light flare.
     distorted : bool

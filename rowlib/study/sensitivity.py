@@ -7,8 +7,8 @@ a ground distance ``Y_eff`` then adds ``tan(yaw) * (Y_eff - Y_pivot)`` to the
 offset, a term that is a large part of the precision of Tables 1-4.
 
 :func:`yaw_pivot_whatif` asks the converse question: how would the reproduction
-check (:mod:`rowlib.check`) come out if the paper's rows had yawed about
-another point? ``python -m rowlib.sensitivity`` (``make whatif``) writes its
+check (:mod:`rowlib.study.check`) come out if the paper's rows had yawed about
+another point? ``python -m rowlib.study.sensitivity`` (``make whatif``) writes its
 table to ``results/tables/beyond_yaw_pivot.csv``. It is a what-if, never the
 reproduction: the pivot stays the twin's documented default everywhere else.
 :func:`yaw_range_whatif` does the same for smaller yaws (none, 2.5 degrees, and
@@ -66,13 +66,13 @@ import time
 import numpy as np
 import pandas as pd
 
-from .camera import PAPER_DIST, Camera
-from .experiments import SERIES, VARIANTS, Sweep, _setup, run_sweeps
+from ..camera import PAPER_DIST, Camera
+from .sweeps import SERIES, VARIANTS, Sweep, _setup, run_sweeps
 from .metrics import error_tail
 from .results import TABLES_DIR, save_table
-from ._validate import check_below, check_finite, check_int, check_positive
-from .segmentation import segment_lab
-from .twin import PLANT_DITHER_M, PLANT_ROTATION_DEG, WEED_DIAMETER_M, check_weed_diameter
+from .._validate import check_below, check_finite, check_int, check_positive
+from ..segmentation import segment_lab
+from ..twin.field import PLANT_DITHER_M, PLANT_ROTATION_DEG, WEED_DIAMETER_M, check_weed_diameter
 
 __all__ = ["yaw_sensitivity", "yaw_pivot_whatif", "whatif_pivots", "plant_noise_scatter", "PLANT_NOISE_SETTINGS",
            "pattern_confidence_ceiling", "band_cover", "CONFIDENCE_SETTINGS", "yaw_range_whatif", "whatif_yaw_ranges",
@@ -260,7 +260,7 @@ def folded_profile(mask, phase, *, n_bins: int = 100) -> np.ndarray:
 
     Bin ``j`` holds the pixels whose ``phase`` (in row spacings, 0 on a row,
     -0.5 midway between two: :meth:`FieldTwin.row_phase
-    <rowlib.twin.FieldTwin.row_phase>`, :func:`rowlib.crbd.row_phase`) lies in
+    <rowlib.twin.FieldTwin.row_phase>`, :func:`rowlib.study.crbd.row_phase`) lies in
     ``[-0.5 + j / n_bins, -0.5 + (j + 1) / n_bins)``; its value is the fraction
     of them that ``mask`` covers. Pixels with a NaN phase are ignored.
 
@@ -338,7 +338,7 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
     seen; CRBD's ground truth gives the rows of real images. Folding each
     mask onto one row period by its rows (:func:`folded_profile`) makes the
     two comparable without a camera model: the phase is in row spacings in
-    both. Real images are segmented twice, with :func:`rowlib.crbd.segment_crbd`
+    both. Real images are segmented twice, with :func:`rowlib.study.crbd.segment_crbd`
     (excess green above its local mean, as the CRBD evaluation does) and with
     Otsu's threshold of excess green; the twin's frames (weed_5, offset 0,
     indices ``0 .. n_frames - 1``) as the sweeps segment them, and also by
@@ -351,7 +351,7 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
         sources are ``"CRBD"``, ``"twin maize"`` and ``"twin soybean"``.
     """
     from . import crbd
-    from .segmentation import excess_green, segment_index
+    from ..segmentation import excess_green, segment_index
 
     n_frames = check_int(n_frames, "n_frames", 1)
     root = crbd.resolve_crbd_dir(crbd_dir)
@@ -422,7 +422,7 @@ def yaw_pivot_whatif(pivots: dict | None = None, *, per_offset: int = 12, step_m
     """The reproduction check with the rows yawed about other points (beyond the paper).
 
     Runs the reduced experiment of ``make check`` once per pivot and compares
-    it with the paper as :func:`rowlib.check.check_report` does.
+    it with the paper as :func:`rowlib.study.check.check_report` does.
 
     Parameters
     ----------
@@ -581,7 +581,7 @@ def lens_whatif(lenses: dict | None = None, *, per_offset: int = 12, step_m: flo
     """The reproduction check with other lens distortions (beyond the paper).
 
     As :func:`yaw_pivot_whatif`, once per lens of ``lenses`` (label ->
-    ``lens_dist`` of :class:`~rowlib.experiments.Sweep`, None: the default;
+    ``lens_dist`` of :class:`~rowlib.study.sweeps.Sweep`, None: the default;
     :func:`whatif_lenses` by default). The twin distorts its frames with that
     lens and every method knows it (the pattern templates, the "No Dist."
     corrections), as a calibrated user's would. The table's first columns are
@@ -700,7 +700,7 @@ def plant_noise_whatif(cases: dict | None = None, *, per_offset: int = 12, step_
     :func:`plant_noise_scatter` measures how much each plant-noise switch
     moves one method's estimates; this runs the whole reduced check, as
     :func:`yaw_pivot_whatif`, once per case of ``cases`` (label -> options
-    of :func:`rowlib.check.paper_sweeps` among ``plant_dither_m``,
+    of :func:`rowlib.study.check.paper_sweeps` among ``plant_dither_m``,
     ``plant_rotation_deg``, ``mirrored_plants`` and ``vp_noise_deg``;
     :func:`whatif_plant_noise` by default). The table's columns are those of
     :func:`template_width_whatif`, with ``case`` first and the twin's plant
@@ -773,7 +773,7 @@ def plant_size_whatif(sizes: dict | None = None, *, per_offset: int = 12, step_m
     """The reproduction check with smaller or larger plants (beyond the paper).
 
     As :func:`yaw_pivot_whatif`, once per factor of ``sizes`` (label ->
-    ``plant_scale`` of :class:`~rowlib.experiments.Sweep`, None: the crop's
+    ``plant_scale`` of :class:`~rowlib.study.sweeps.Sweep`, None: the crop's
     own size; :func:`whatif_plant_sizes` by default). The pattern templates
     follow, since their width is measured on the twin's rows. The table's
     columns are those of :func:`template_width_whatif`, with ``plants`` and
@@ -790,7 +790,7 @@ def plant_size_whatif(sizes: dict | None = None, *, per_offset: int = 12, step_m
 
 def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None,
                 progress: bool = False) -> pd.DataFrame:
-    """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.metrics.error_tail`
+    """Gross errors in the sweeps of Tables 1-8 (beyond the paper): :func:`rowlib.study.metrics.error_tail`
     of every crop, condition and variant.
 
     The sizes are those of ``make figures`` by default (the paper's), so the
@@ -859,7 +859,7 @@ def _show(table, out, t0, *, index=True):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rowlib.sensitivity",
+    parser = argparse.ArgumentParser(prog="python -m rowlib.study.sensitivity",
                                      description="Analyses beyond the paper: the reduced check with the rows' yaw "
                                                  "about other points, with smaller yaws, with other bird's-eye "
                                                  "windows, with the histograms' literal maximum, with other "

@@ -1,6 +1,6 @@
 """Figures for the real-image results (section 3.5, Fig. 31; the CRBD benchmark).
 
-Drawing only: the numbers come from :mod:`rowlib.selfcal` and :mod:`rowlib.crbd`.
+Drawing only: the numbers come from :mod:`rowlib.selfcal` and :mod:`rowlib.study.crbd`.
 Functions take a matplotlib ``Axes`` and return it, so that a notebook lays
 out the figure and these fill the panels.
 """
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validate import check_rgb
+from .._validate import check_rgb
 from .crbd import GroundTruth, cumulative_histogram
-from .selfcal import RowFit
+from ..selfcal import RowFit
 
 __all__ = ["plot_rows", "plot_cumulative_crda"]
 

@@ -28,13 +28,13 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from ._validate import check_choice, check_int
-from .camera import Camera
-from .crop import Crop
-from .fastpath import FastGuidance
+from .._validate import check_choice, check_int
+from ..camera import Camera
+from ..crop import Crop
+from ..fastpath import FastGuidance
 from .paper import ALGORITHM_ORDER
-from .segmentation import WIDE_RADIUS_AB
-from .twin import FieldTwin
+from ..segmentation import WIDE_RADIUS_AB
+from ..twin.field import FieldTwin
 
 __all__ = [
     "FrameTiming", "time_per_frame", "compare_per_frame", "machine_description",
@@ -254,7 +254,7 @@ def flop_per_frame(variant, camera: Camera, crop: Crop, *, guidance=None) -> dic
     its FLOP leave the segmentation out, so compare its numbers with
     ``measurement`` as well as with ``total``.
     """
-    from .guidance import Guidance
+    from ..guidance import Guidance
 
     check_choice(variant, "variant", list(VARIANT_GUIDANCE))
     kwargs = VARIANT_GUIDANCE[variant]

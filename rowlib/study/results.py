@@ -8,46 +8,16 @@ half-written table or figure (and an earlier good one is kept).
 
 from __future__ import annotations
 
-import os
-import stat
-import tempfile
 from pathlib import Path
+
+from .._io import atomic_write
 
 __all__ = ["REPO_ROOT", "RESULTS_DIR", "TABLES_DIR", "FIGURES_DIR", "save_table", "save_figure", "atomic_write"]
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 RESULTS_DIR = REPO_ROOT / "results"
 TABLES_DIR = RESULTS_DIR / "tables"
 FIGURES_DIR = RESULTS_DIR / "figures"
-
-
-def atomic_write(path, write) -> Path:
-    """Call ``write(tmp_path)`` then rename ``tmp_path`` to ``path``.
-
-    The temporary file is removed if ``write`` raises. The result has the
-    permissions a plain ``open(path, "w")`` would give it: those of the file
-    it replaces, or for a new file the default less the umask (``mkstemp``
-    alone would leave it readable by its owner only).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        mode = stat.S_IMODE(path.stat().st_mode)
-    except FileNotFoundError:
-        umask = os.umask(0)
-        os.umask(umask)
-        mode = 0o666 & ~umask
-    # a ".tmp" suffix, so that no reader of *.png or *.csv ever takes it for a result
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def save_table(df, name: str, *, folder=None, index=True) -> Path:

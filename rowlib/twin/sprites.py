@@ -43,7 +43,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .results import atomic_write
+from .._io import atomic_write
 
 __all__ = [
     "make_maize",
@@ -778,9 +778,9 @@ def load_sprites(folder):
 
 
 def main(argv=None):
-    """Command line: ``python -m rowlib.sprites OUT_DIR [--seed N] [--n N]``."""
+    """Command line: ``python -m rowlib.twin.sprites OUT_DIR [--seed N] [--n N]``."""
     parser = argparse.ArgumentParser(
-        prog="python -m rowlib.sprites",
+        prog="python -m rowlib.twin.sprites",
         description="Generate the digital twin's plant sprites (paper section 2.4, Fig. 9).",
     )
     parser.add_argument("out_dir", help="output folder, e.g. data/plants")

@@ -1,6 +1,6 @@
 """The reproduction check: our tables against the paper's, cell by cell, and its claims.
 
-``python -m rowlib.check`` (``make check``) runs a reduced version of the
+``python -m rowlib.study.check`` (``make check``) runs a reduced version of the
 accuracy and confidence experiments (fewer frames per displacement, 2 cm
 steps), compares every cell of Tables 1-8 with the transcribed values of
 ``data/paper/tables.csv`` and evaluates the paper's qualitative claims on our
@@ -42,8 +42,8 @@ import time
 import numpy as np
 import pandas as pd
 
-from .crop import Crop
-from .experiments import SERIES, Sweep, offsets_for, run_sweeps
+from ..crop import Crop
+from .sweeps import SERIES, Sweep, offsets_for, run_sweeps
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import RESULTS_DIR, save_table
@@ -84,7 +84,7 @@ def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, c
                  **options):
     """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set).
 
-    ``options`` are fields of :class:`~rowlib.experiments.Sweep` (and so of
+    ``options`` are fields of :class:`~rowlib.study.sweeps.Sweep` (and so of
     the twin it builds): ``yaw_pivot_m``, ``vp_noise_deg``, ``variants``,
     ``lens_dist``, ``plant_dither_m``, ``plant_rotation_deg``,
     ``mirrored_plants``, ``weed_diameter_m``, ``plant_scale``; None keeps a
@@ -222,7 +222,7 @@ def check_report(summary: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rowlib.check", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m rowlib.study.check", description=__doc__.split("\n\n")[0])
     parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (paper: 50)")
     parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (paper: 0.01)")
     parser.add_argument("--seed", type=int, default=0)

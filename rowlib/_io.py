@@ -1,0 +1,45 @@
+"""Atomic file writing: a result is whole or absent, never half-written.
+
+Every writer of rowlib (tables, figures, sprites, predictions, the command
+line) writes to a temporary file in the target's folder and renames it over
+the target, so an interrupted run never leaves a half-written file and an
+earlier good one is kept.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import tempfile
+from pathlib import Path
+
+__all__ = ["atomic_write"]
+
+
+def atomic_write(path, write) -> Path:
+    """Call ``write(tmp_path)`` then rename ``tmp_path`` to ``path``.
+
+    The temporary file is removed if ``write`` raises. The result has the
+    permissions a plain ``open(path, "w")`` would give it: those of the file
+    it replaces, or for a new file the default less the umask (``mkstemp``
+    alone would leave it readable by its owner only).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = stat.S_IMODE(path.stat().st_mode)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    # a ".tmp" suffix, so that no reader of *.png or *.csv ever takes it for a result
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
