@@ -47,8 +47,11 @@ bench: $(STAMP)  ## time the fast path against the reference in one run (CI smok
 check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
 	$(PY) -m rowlib.study.check
 
-whatif: $(STAMP)  ## analyses beyond the paper (~70 min): yaw pivots and ranges, bird's-eye windows, histogram peaks, lenses, template widths, the best joined, quieter plants, weed and plant sizes, error tails, plant noise, pattern confidence; results/tables/beyond_*.csv
-	$(PY) -m rowlib.study.sensitivity
+whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the paper leaves open, results/tables/beyond_*.csv
+	@mkdir -p results/notebooks
+	$(PAPERMILL) -p per_offset 12 -p step_m 0.02 -p n_frames 40 -p tables_dir results/tables \
+		notebooks/09_open_choices.ipynb results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb \
+		&& mv results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb results/notebooks/09_open_choices_whatif.ipynb
 
 clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache

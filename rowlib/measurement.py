@@ -84,7 +84,7 @@ def fold_histogram(hist, period_px: float, ref_px: float, *, weights=None, peak:
         not jump between its bins. ``"maximum"`` takes the paper literally:
         the bin of the maximum, bins tied at it giving the circular mean of
         their phases (``make whatif`` compares the two on the reduction
-        check: ``rowlib.study.sensitivity.hist_peak_whatif``).
+        check: the ``peak`` what-if of :mod:`rowlib.study.whatif`).
 
     Returns
     -------

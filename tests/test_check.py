@@ -2,7 +2,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rowlib.study.check import (COUNTED_TABLES, ROW_ORDER, TABLE_SPECS, check_report, compare_with_paper, evaluate_claims,
+from rowlib.study.variants import ORDER as ROW_ORDER
+from rowlib.study.check import (COUNTED_TABLES, TABLE_SPECS, check_report, compare_with_paper, evaluate_claims,
                           paper_layout, paper_sweeps, tolerance)
 from rowlib.study.check import main as check_main
 from rowlib.study.sweeps import SERIES
@@ -97,11 +98,13 @@ def test_the_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, 
 
 
 def test_paper_sweeps_pass_their_options_to_every_sweep():
-    sweeps = paper_sweeps(per_offset=2, step_m=0.1, plant_dither_m=0.0, vp_noise_deg=0, yaw_pivot_m=None)
-    assert len(sweeps) == 12 and all(s.plant_dither_m == 0.0 and s.vp_noise_deg == 0.0 for s in sweeps)
-    assert all(s.yaw_pivot_m is None and s.plant_rotation_deg is None for s in sweeps)   # None keeps the default
+    sweeps = paper_sweeps(per_offset=2, step_m=0.1, twin=dict(plant_dither_m=0.0, vp_noise_deg=0), lens_dist=None)
+    assert len(sweeps) == 12 and all(s.twin.plant_dither_m == 0.0 and s.twin.vp_noise_deg == 0.0 for s in sweeps)
+    assert all(s.lens_dist is None and s.twin.plant_rotation_deg == 8.0 for s in sweeps)   # None keeps the default
     with pytest.raises(TypeError, match="plant_ditherm"):
-        paper_sweeps(plant_ditherm=0.0)
+        paper_sweeps(twin=dict(plant_ditherm=0.0))
+    with pytest.raises(TypeError, match="plant_dither_m"):
+        paper_sweeps(plant_dither_m=0.0)                 # a twin setting goes in twin=
 
 
 def test_paper_sweeps_refuses_a_step_that_gives_no_displacements():

@@ -47,6 +47,7 @@ from .sweeps import SERIES, Sweep, offsets_for, run_sweeps
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import RESULTS_DIR, save_table
+from .variants import ORDER
 
 __all__ = ["TABLE_SPECS", "paper_sweeps", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
            "check_report", "main", "PASS_FRACTION"]
@@ -65,8 +66,6 @@ TABLE_SPECS = {
 #: Tables whose non-suspect cells make the pass count.
 COUNTED_TABLES = (1, 2, 3, 5, 6, 7)
 PASS_FRACTION = 0.80
-ROW_ORDER = [("Hists", "With Dist."), ("Hists", "No Dist."), ("Hist", "With Dist."), ("Hist", "No Dist."),
-             ("Pattern", "All Lines"), ("Pattern", "20 Lines"), ("Pattern", "10 Lines")]
 
 
 def tolerance(metric: str, paper_value: float) -> float:
@@ -84,12 +83,11 @@ def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, c
                  **options):
     """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set).
 
-    ``options`` are fields of :class:`~rowlib.study.sweeps.Sweep` (and so of
-    the twin it builds): ``yaw_pivot_m``, ``vp_noise_deg``, ``variants``,
-    ``lens_dist``, ``plant_dither_m``, ``plant_rotation_deg``,
-    ``mirrored_plants``, ``weed_diameter_m``, ``plant_scale``; None keeps a
-    default. Variants with options must keep the seven (algorithm, variant)
-    rows of the tables.
+    ``options`` are fields of :class:`~rowlib.study.sweeps.Sweep`: ``twin``
+    (a :class:`~rowlib.twin.TwinConfig` or a dict of its settings to change,
+    such as ``{"vp_noise_deg": 0.0}``), ``variants``, ``lens_dist``,
+    ``plant_scale``, ``size``, ``radius_ab``; None keeps a default. Variants
+    with options must keep the seven (algorithm, variant) rows of the tables.
     """
     conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
     options = {name: value for name, value in options.items() if value is not None}
@@ -124,9 +122,9 @@ def paper_layout(summary: pd.DataFrame, table: int) -> pd.DataFrame:
     crop, series, metrics = TABLE_SPECS[table]
     conds = SERIES[series]
     cols = pd.MultiIndex.from_product([conds, list(metrics)], names=["condition", "metric"])
-    out = pd.DataFrame(index=pd.MultiIndex.from_tuples(ROW_ORDER, names=["algorithm", "variant"]), columns=cols,
+    out = pd.DataFrame(index=pd.MultiIndex.from_tuples(ORDER, names=["algorithm", "variant"]), columns=cols,
                        dtype=float)
-    for alg, var in ROW_ORDER:
+    for alg, var in ORDER:
         for cond in conds:
             for m in metrics:
                 key = (crop, cond, alg, var)
@@ -164,7 +162,7 @@ def evaluate_claims(summary: pd.DataFrame) -> pd.DataFrame:
     rows = []
 
     fails = [f"{crop}/{cond}" for crop, cond in columns
-             if prec[(crop, cond, "Pattern", "All Lines")] > min(prec[(crop, cond, a, v)] for a, v in ROW_ORDER)]
+             if prec[(crop, cond, "Pattern", "All Lines")] > min(prec[(crop, cond, a, v)] for a, v in ORDER)]
     rows.append(_claim("pattern_all_best_precision", not fails, "fails in " + ", ".join(fails) if fails else "every column"))
 
     def trend(series_values, name, kinds):
@@ -172,7 +170,7 @@ def evaluate_claims(summary: pd.DataFrame) -> pd.DataFrame:
         for crop in ("maize", "soybean"):
             for series in ("weed", "missing"):
                 lo, hi = SERIES[series][0], SERIES[series][-1]
-                for alg, var in ROW_ORDER:
+                for alg, var in ORDER:
                     if alg not in kinds:
                         continue
                     if not series_values[(crop, hi, alg, var)] > series_values[(crop, lo, alg, var)]:

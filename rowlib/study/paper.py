@@ -24,6 +24,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from .variants import ORDER
+
 __all__ = [
     "PAPER_TABLES",
     "ALGORITHM_ORDER",
@@ -36,16 +38,8 @@ __all__ = [
 #: The transcription of Tables 1-9 (long form, one printed number per row).
 PAPER_TABLES = Path(__file__).resolve().parents[2] / "data" / "paper" / "tables.csv"
 
-#: The rows of every table, in the paper's order: (algorithm, variant).
-ALGORITHM_ORDER = [
-    ("Hists", "With Dist."),
-    ("Hists", "No Dist."),
-    ("Hist", "With Dist."),
-    ("Hist", "No Dist."),
-    ("Pattern", "All Lines"),
-    ("Pattern", "20 Lines"),
-    ("Pattern", "10 Lines"),
-]
+#: The rows of every table, in the paper's order: (algorithm, variant) (:data:`rowlib.study.variants.ORDER`).
+ALGORITHM_ORDER = ORDER
 
 #: The columns of each series, in the paper's order (``timing`` is Table 9's resolutions, H x W).
 CONDITIONS = {

@@ -36,19 +36,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._validate import check_below, check_choice, check_non_negative, check_positive
+from .._validate import check_choice, check_positive
 from ..camera import Camera
 from ..crop import Crop
-from ..multiband import MultiBandHistogram
-from ..pattern import PatternMatcher
 from .results import REPO_ROOT, RESULTS_DIR, atomic_write
+from .variants import VARIANTS, Variant, make_algorithm
 from ..segmentation import WIDE_RADIUS_AB, segment_lab
-from ..single_histogram import SingleHistogram
-from ..twin.field import PLANT_MODELS, PLANTS_DIR, FieldTwin, check_weed_diameter
+from ..twin.field import PLANTS_DIR, FieldTwin, TwinConfig
 
 __all__ = [
     "Condition", "CONDITIONS", "SERIES", "Variant", "VARIANTS", "Sweep", "offsets_for",
-    "make_algorithm", "run_sweeps", "CACHE_DIR",
+    "make_algorithm", "run_sweeps", "CACHE_DIR", "TwinConfig",
 ]
 
 CACHE_DIR = RESULTS_DIR / "cache"
@@ -75,74 +73,6 @@ CONDITIONS = {
 SERIES = {"weed": ["weed_5", "weed_20", "weed_40", "weed_60"], "missing": ["missing_5", "missing_40", "missing_60"]}
 
 
-@dataclasses.dataclass(frozen=True)
-class Variant:
-    """One row of the paper's tables: an algorithm, its variant, and options.
-
-    ``options`` are extra keyword arguments of the algorithm, as a sorted
-    tuple of (name, value) pairs, for the side studies (median filter on or
-    off...); ``plant_height_factor`` and ``plant_width_factor`` scale the
-    pattern templates' plant volume from the crop's (a wrong guess of the plants).
-    """
-
-    algorithm: str
-    variant: str
-    options: tuple = ()
-
-    @property
-    def options_label(self) -> str:
-        return ",".join(f"{k}={v}" for k, v in self.options)
-
-    def with_options(self, **options) -> "Variant":
-        merged = dict(self.options) | options
-        return dataclasses.replace(self, options=tuple(sorted(merged.items())))
-
-
-#: The seven rows of Tables 1-9, in the paper's order.
-VARIANTS = (
-    Variant("Hists", "With Dist."),
-    Variant("Hists", "No Dist."),
-    Variant("Hist", "With Dist."),
-    Variant("Hist", "No Dist."),
-    Variant("Pattern", "All Lines"),
-    Variant("Pattern", "20 Lines"),
-    Variant("Pattern", "10 Lines"),
-)
-
-
-def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "standing",
-                   row_width_m: float | None = None):
-    """The algorithm object of a table row (section 2.3).
-
-    ``plants`` is the twin's plant model (:data:`~rowlib.twin.PLANT_MODELS`):
-    the pattern templates take the plants as they are drawn, the crop's plant
-    volume for standing ones, and for flat ones a ground band of width
-    ``row_width_m`` (:meth:`~rowlib.twin.FieldTwin.row_width_m`, measured on the
-    twin as a user measures the rows; the crop's plant width when omitted).
-    """
-    opts = dict(variant.options)
-    check_choice(plants, "plants", PLANT_MODELS)
-    if variant.algorithm in ("Hists", "Hist"):
-        if variant.variant not in ("With Dist.", "No Dist."):
-            raise ValueError(f"unknown histogram variant {variant.variant!r}")
-        cls = MultiBandHistogram if variant.algorithm == "Hists" else SingleHistogram
-        return cls(camera, crop, undistort=variant.variant == "No Dist.", **opts)
-    if variant.algorithm == "Pattern":
-        # a wrong guess of the plants: template volume scaled from the crop's
-        sizes = dict(height=crop.plant_height_m, width=crop.plant_width_m)
-        if plants == "flat":
-            sizes = dict(height=0.0, width=crop.plant_width_m if row_width_m is None else float(row_width_m))
-        for name in ("height", "width"):
-            factor = opts.pop(f"plant_{name}_factor", None)
-            if factor is not None or plants == "flat":
-                opts[f"plant_{name}_m"] = sizes[name] * (1.0 if factor is None else float(factor))
-        lines = {"All Lines": None, "20 Lines": 20, "10 Lines": 10}.get(variant.variant, "bad")
-        if lines == "bad":
-            raise ValueError(f"unknown pattern variant {variant.variant!r}")
-        return PatternMatcher(camera, crop, lines=lines, **opts)
-    raise ValueError(f"unknown algorithm {variant.algorithm!r}")
-
-
 def offsets_for(crop: Crop, *, range_fraction=0.30, step_m=0.01) -> tuple:
     """Displacements at ``step_m`` within +-``range_fraction`` of the row spacing, metres."""
     step_m = check_positive(step_m, "step_m")
@@ -152,7 +82,16 @@ def offsets_for(crop: Crop, *, range_fraction=0.30, step_m=0.01) -> tuple:
 
 @dataclasses.dataclass(frozen=True)
 class Sweep:
-    """One crop and condition, its displacements and the variants to measure."""
+    """One crop and condition, its displacements, the variants to measure and the twin's settings.
+
+    ``twin`` holds the twin's settings (:class:`~rowlib.twin.TwinConfig`, or a
+    dict of its fields to change from the defaults); the sweep's
+    ``condition`` sets its weed cover and missing plants and ``seed`` its
+    seed, so those three are not set through ``twin``. ``lens_dist`` changes
+    the camera's lens and ``plant_scale`` the crop's plants, in the twin and
+    for the methods alike (None keeps :meth:`Camera.paper`'s lens and the
+    crop's own size).
+    """
 
     crop: str
     condition: str
@@ -161,39 +100,31 @@ class Sweep:
     seed: int = 0
     size: tuple = (240, 320)
     variants: tuple = VARIANTS
-    vp_noise_deg: float = 5.0
     radius_ab: tuple = WIDE_RADIUS_AB
-    plants: str = "flat"
-    yaw_pivot_m: float | None = None    # None: the twin's default (the image centre's ground point)
+    twin: TwinConfig = TwinConfig()
     lens_dist: tuple | None = None      # (k1, k2, p1, p2, k3); None: Camera.paper()'s lens (PAPER_DIST)
-    plant_dither_m: float | None = None      # None: the twin's default (twin.PLANT_DITHER_M)
-    plant_rotation_deg: float | None = None  # None: the twin's default (twin.PLANT_ROTATION_DEG)
-    mirrored_plants: bool = False
-    weed_diameter_m: tuple | None = None     # (smallest, largest); None: the twin's (twin.WEED_DIAMETER_M)
-    plant_scale: float | None = None         # factor on the crop's plant height and width; None: the crop's own
+    plant_scale: float | None = None    # factor on the crop's plant height and width; None: the crop's own
 
     def __post_init__(self):
         check_choice(self.condition, "condition", sorted(CONDITIONS))
         Crop.by_name(self.crop)
-        check_choice(self.plants, "plants", PLANT_MODELS)
         if isinstance(self.per_offset, bool) or not isinstance(self.per_offset, int) or self.per_offset < 2:
             raise ValueError(f"per_offset must be an int >= 2 (precision needs a spread), got {self.per_offset!r}")
         object.__setattr__(self, "offsets_m", tuple(float(o) for o in self.offsets_m))
-        if self.lens_dist is not None:       # the camera checks the values; a tuple keeps the key stable
-            object.__setattr__(self, "lens_dist", Camera.paper().with_distortion(self.lens_dist).dist)
         if not self.offsets_m:
             raise ValueError("offsets_m must not be empty")
-        # the twin's own checks, here so that a bad sweep fails before any worker starts
-        # (and as floats, so that 0 and 0.0 give the same cache key)
-        object.__setattr__(self, "vp_noise_deg", check_below(self.vp_noise_deg, "vp_noise_deg", 0.0, 45.0))
-        if self.plant_dither_m is not None:
-            object.__setattr__(self, "plant_dither_m", check_non_negative(self.plant_dither_m, "plant_dither_m"))
-        if self.plant_rotation_deg is not None:
-            object.__setattr__(self, "plant_rotation_deg",
-                               check_below(self.plant_rotation_deg, "plant_rotation_deg", 0.0, 90.0))
-        object.__setattr__(self, "mirrored_plants", bool(self.mirrored_plants))
-        if self.weed_diameter_m is not None:
-            object.__setattr__(self, "weed_diameter_m", check_weed_diameter(self.weed_diameter_m))
+        twin = self.twin
+        if isinstance(twin, dict):
+            twin = TwinConfig.from_settings(**twin)
+        if not isinstance(twin, TwinConfig):
+            raise TypeError(f"twin must be a TwinConfig or a dict of its settings, got {type(twin).__name__}")
+        owned = {name: getattr(twin, name) for name in ("weed_cover", "missing", "seed")
+                 if getattr(twin, name) != TwinConfig.__dataclass_fields__[name].default}
+        if owned:
+            raise ValueError(f"twin settings {owned} belong to the sweep: set them with condition= and seed=")
+        object.__setattr__(self, "twin", twin)
+        if self.lens_dist is not None:       # the camera checks the values; a tuple keeps the key stable
+            object.__setattr__(self, "lens_dist", Camera.paper().with_distortion(self.lens_dist).dist)
         if self.plant_scale is not None:
             object.__setattr__(self, "plant_scale", check_positive(self.plant_scale, "plant_scale"))
             try:
@@ -201,6 +132,11 @@ class Sweep:
             except ValueError as exc:
                 raise ValueError(f"plant_scale={self.plant_scale!r} makes the {self.crop} plants too wide: "
                                  f"{exc}") from None
+
+    def twin_config(self) -> TwinConfig:
+        """The twin's settings with the sweep's condition and seed."""
+        cond = CONDITIONS[self.condition]
+        return dataclasses.replace(self.twin, weed_cover=cond.weed_cover, missing=cond.missing, seed=self.seed)
 
     def tasks(self):
         return [(self, off) for off in self.offsets_m]
@@ -223,7 +159,7 @@ class Sweep:
 #: The files whose code makes a sweep's numbers, relative to ``rowlib/``.
 _FINGERPRINTED = ("camera.py", "crop.py", "segmentation.py", "measurement.py", "multiband.py",
                   "single_histogram.py", "pattern.py", "_validate.py", "twin/field.py", "twin/sprites.py",
-                  "study/sweeps.py")
+                  "study/variants.py", "study/sweeps.py")
 
 
 @lru_cache(maxsize=1)
@@ -245,14 +181,9 @@ def _setup(sweep: Sweep):
     if sweep.lens_dist is not None:
         camera = camera.with_distortion(sweep.lens_dist)
     crop = sweep.crop_model()
-    cond = CONDITIONS[sweep.condition]
-    noise = {name: getattr(sweep, name) for name in ("plant_dither_m", "plant_rotation_deg", "weed_diameter_m")
-             if getattr(sweep, name) is not None}
-    twin = FieldTwin(camera, crop, weed_cover=cond.weed_cover, missing=cond.missing,
-                     vp_noise_deg=sweep.vp_noise_deg, plants=sweep.plants, seed=sweep.seed,
-                     yaw_pivot_m=sweep.yaw_pivot_m, mirrored_plants=sweep.mirrored_plants, **noise)
-    row_width_m = twin.row_width_m() if sweep.plants == "flat" else None
-    algorithms = [(v, make_algorithm(v, camera, crop, sweep.plants, row_width_m)) for v in sweep.variants]
+    twin = FieldTwin(camera, crop, sweep.twin_config())
+    row_width_m = twin.row_width_m() if twin.plants == "flat" else None
+    algorithms = [(v, make_algorithm(v, camera, crop, twin.plants, row_width_m)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms
 
 

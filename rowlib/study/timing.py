@@ -32,7 +32,7 @@ from .._validate import check_choice, check_int
 from ..camera import Camera
 from ..crop import Crop
 from ..fastpath import FastGuidance
-from .paper import ALGORITHM_ORDER
+from .variants import GUIDANCE, ORDER as ALGORITHM_ORDER
 from ..segmentation import WIDE_RADIUS_AB
 from ..twin.field import FieldTwin
 
@@ -42,17 +42,8 @@ __all__ = [
     "timing_frames", "timing_table", "bench_table", "table9_comparison",
 ]
 
-#: Guidance keyword arguments of each row of the tables, in the paper's order.
-VARIANT_GUIDANCE = {
-    ("Hists", "With Dist."): dict(method="multiband", undistort=False),
-    ("Hists", "No Dist."): dict(method="multiband", undistort=True),
-    ("Hist", "With Dist."): dict(method="single", undistort=False),
-    ("Hist", "No Dist."): dict(method="single", undistort=True),
-    ("Pattern", "All Lines"): dict(method="pattern", lines=None),
-    ("Pattern", "20 Lines"): dict(method="pattern", lines=20),
-    ("Pattern", "10 Lines"): dict(method="pattern", lines=10),
-}
-assert list(VARIANT_GUIDANCE) == ALGORITHM_ORDER
+#: Guidance keyword arguments of each row of the tables, in the paper's order (:data:`rowlib.study.variants.GUIDANCE`).
+VARIANT_GUIDANCE = GUIDANCE
 
 #: The rows of ``make bench``: the pattern method at 20 and all lines, both histogram methods.
 BENCH_VARIANTS = (("Pattern", "20 Lines"), ("Pattern", "All Lines"), ("Hist", "With Dist."),

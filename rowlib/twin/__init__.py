@@ -6,8 +6,8 @@
 core of rowlib never imports this package: a method sees only the frames.
 """
 
-from .field import (PLANT_DITHER_M, PLANT_MODELS, PLANT_ROTATION_DEG, PLANTS_DIR, WEED_DIAMETER_M, FieldTwin,
+from .field import (PLANT_DITHER_M, PLANT_MODELS, PLANT_ROTATION_DEG, PLANTS_DIR, WEED_DIAMETER_M, FieldTwin, TwinConfig,
                     TwinImage, check_weed_diameter, load_sprite_set)
 
-__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
+__all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]

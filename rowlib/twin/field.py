@@ -51,7 +51,7 @@ from ..camera import Camera
 from ..crop import Crop
 from ..segmentation import target_tint
 
-__all__ = ["FieldTwin", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
+__all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
 
 #: How crop plants are laid into the scene (:class:`FieldTwin` ``plants``).
@@ -144,6 +144,110 @@ def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
     return (low, high)
 
 
+def _check_bool(value, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {name}={value!r}")
+    return bool(value)
+
+
+def _optional(check):
+    return lambda value, name: None if value is None else check(value, name)
+
+
+def _setting(default, unit: str, bound: str, check):
+    """A field of :class:`TwinConfig`: its default, unit, bound (as text) and the check that enforces it."""
+    return dataclasses.field(default=default, metadata=dict(unit=unit, bound=bound, check=check))
+
+
+@dataclasses.dataclass(frozen=True)
+class TwinConfig:
+    """Every setting of the field twin (section 2.4), with its default, unit and bound.
+
+    The one description of the twin: :class:`FieldTwin` and the sweeps of
+    :mod:`rowlib.study.sweeps` carry it, ``dataclasses.replace`` changes it,
+    and each value is checked here, once (:meth:`describe` lists them all).
+
+    Attributes
+    ----------
+    weed_cover : float
+        Fraction of the inter-row soil covered by weeds, in [0, 1] (the
+        paper's sets: 0.05, 0.20, 0.40, 0.60).
+    missing, double : float
+        Fractions of missing plants and of double plants (a second plant
+        beside the first), in [0, 1].
+    vp_noise_deg : float
+        The rows' direction (and so the vanishing point) is yawed by an angle
+        drawn uniformly in ``[-vp_noise_deg, vp_noise_deg]``, in [0, 45).
+    yaw_pivot_m : float or None
+        Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of
+        the point the rows yaw about, where the offset is defined; None: the
+        ground point at the image centre (the paper does not say).
+    plant_dither_m : float
+        Standard deviation of each crop plant's lateral position about its
+        sowing line, metres, >= 0 (the paper's "dither respect theoretical
+        position"; :data:`PLANT_DITHER_M`).
+    plant_rotation_deg : float
+        Each crop plant's image is rotated about its base by an angle drawn
+        uniformly in ``[-plant_rotation_deg, plant_rotation_deg]``, in [0, 90)
+        (the paper's "slight random rotation"; :data:`PLANT_ROTATION_DEG`).
+    mirrored_plants : bool
+        Replace each crop sprite by the union of itself and its mirror image,
+        left-right symmetric about the sowing line (an analysis switch: the
+        plants' own asymmetry moves the rows' lateral centroid).
+    weed_diameter_m : (float, float)
+        Smallest and largest ground diameter of a weed, metres, 0 < smallest
+        <= largest; each weed's is drawn between them, most near the smallest
+        (:data:`WEED_DIAMETER_M`).
+    shading : bool
+        Add partial shadows and light flare.
+    distorted : bool
+        Apply the camera's lens distortion as the last step.
+    plants : {"flat", "standing"}
+        How a crop plant's sprite is laid into the scene (see the module
+        docstring): on the ground, ``plant_height_m`` long along the row, or
+        upright. Weeds always stand.
+    seed : int
+        Seed of the whole data set, >= 0.
+    """
+
+    weed_cover: float = _setting(0.05, "fraction of the inter-row soil", "[0, 1]", check_fraction)
+    missing: float = _setting(0.05, "fraction of the sowing positions", "[0, 1]", check_fraction)
+    double: float = _setting(0.0, "fraction of the plants", "[0, 1]", check_fraction)
+    vp_noise_deg: float = _setting(5.0, "deg", "[0, 45)", lambda v, n: check_below(v, n, 0.0, 45.0))
+    yaw_pivot_m: float | None = _setting(None, "m", ">= 0, or None: the image centre's ground point",
+                                         _optional(check_non_negative))
+    plant_dither_m: float = _setting(PLANT_DITHER_M, "m", ">= 0", check_non_negative)
+    plant_rotation_deg: float = _setting(PLANT_ROTATION_DEG, "deg", "[0, 90)",
+                                         lambda v, n: check_below(v, n, 0.0, 90.0))
+    mirrored_plants: bool = _setting(False, "", "True or False", _check_bool)
+    weed_diameter_m: tuple = _setting(WEED_DIAMETER_M, "m", "0 < smallest <= largest", check_weed_diameter)
+    shading: bool = _setting(True, "", "True or False", _check_bool)
+    distorted: bool = _setting(True, "", "True or False", _check_bool)
+    plants: str = _setting("flat", "", f"one of {PLANT_MODELS}", lambda v, n: check_choice(v, n, PLANT_MODELS))
+    seed: int = _setting(0, "", ">= 0", lambda v, n: check_int(v, n, 0))
+
+    def __post_init__(self):
+        # every value checked and normalised (floats, tuples) in one place, so that
+        # 0 and 0.0 give one configuration and one cache key
+        for field in dataclasses.fields(self):
+            object.__setattr__(self, field.name, field.metadata["check"](getattr(self, field.name), field.name))
+
+    @classmethod
+    def describe(cls) -> list[dict]:
+        """One dict per setting: ``name``, ``default``, ``unit``, ``bound``."""
+        return [dict(name=f.name, default=f.default, unit=f.metadata["unit"], bound=f.metadata["bound"])
+                for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_settings(cls, base: "TwinConfig | None" = None, **settings) -> "TwinConfig":
+        """``base`` (the defaults when None) with ``settings`` replaced; an unknown name is refused by name."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(settings) - names)
+        if unknown:
+            raise TypeError(f"unknown twin setting(s) {unknown}; the settings are {sorted(names)}")
+        return dataclasses.replace(cls() if base is None else base, **settings)
+
+
 @lru_cache(maxsize=8)
 def load_sprite_set(folder: str) -> tuple:
     """Load (and cache) the RGBA sprites of one folder of ``data/plants``."""
@@ -173,53 +277,16 @@ class FieldTwin:
     crop : Crop
         Sowing geometry and plant size; its sprites are read from
         ``plants_dir / crop.name``.
-    weed_cover : float
-        Fraction of the inter-row soil covered by weeds, in [0, 1]
-        (the paper's sets: 0.05, 0.20, 0.40, 0.60).
-    missing : float
-        Fraction of missing plants, in [0, 1].
-    double : float
-        Fraction of double plants (a second plant beside the first), in [0, 1].
-    vp_noise_deg : float
-        The rows' direction (and so the vanishing point) is rotated by a yaw
-        drawn uniformly in ``[-vp_noise_deg, vp_noise_deg]``, >= 0.
-    plant_dither_m : float
-        Standard deviation of each crop plant's lateral position about its
-        sowing line, metres (the paper's "dither respect theoretical
-        position"), >= 0.
-    plant_rotation_deg : float
-        Each crop plant's image is rotated about its base by an angle drawn
-        uniformly in ``[-plant_rotation_deg, plant_rotation_deg]`` (the
-        paper's "slight random rotation"), in [0, 90).
-    mirrored_plants : bool
-        Replace each crop sprite by the union of itself and its mirror image,
-        left-right symmetric about the sowing line (an analysis switch of
-        :func:`rowlib.study.sensitivity.plant_noise_scatter`: the plants' own
-        asymmetry moves the rows' lateral centroid from frame to frame).
-    weed_diameter_m : (float, float)
-        Smallest and largest ground diameter of a weed, metres, 0 < smallest
-        <= largest; each weed's is drawn between them, most near the
-        smallest (:data:`WEED_DIAMETER_M`, 0.05-0.30 m, by default).
-    yaw_pivot_m : float, optional
-        Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of the
-        point the rows yaw about, where the offset is defined. The paper does
-        not say; by default (None) the ground point at the image centre.
-        :mod:`rowlib.study.sensitivity` measures how the reproduction depends on it.
-    shading : bool
-        Add partial shadows and light flare.
-    distorted : bool
-        Apply the camera's lens distortion as the last step.
-    plants : {"flat", "standing"}
-        How a crop plant's sprite is laid into the scene (see the module
-        docstring). "flat" (default, the paper's two-dimensional twin): on the
-        ground, ``plant_height_m`` long along the row and ``plant_width_m``
-        wide, foreshortened like the soil. "standing": upright,
-        ``plant_height_m`` tall along the image of its vertical axis. Weeds
-        always stand.
-    seed : int
-        Seed of the whole data set.
+    config : TwinConfig, optional
+        The twin's settings (the defaults of :class:`TwinConfig` when
+        omitted).
     plants_dir : path, optional
         Folder holding ``<crop.name>/`` and ``weeds/`` sprite folders.
+    **settings
+        Settings of :class:`TwinConfig` to replace in ``config``
+        (``weed_cover=0.2``, ``seed=1`` ...); each is readable as an
+        attribute of the twin (``twin.weed_cover``), and ``twin.config``
+        holds them all.
 
     Examples
     --------
@@ -229,31 +296,20 @@ class FieldTwin:
     ((240, 320, 3), dtype('bool'))
     """
 
-    def __init__(self, camera: Camera, crop: Crop, *, weed_cover=0.05, missing=0.05, double=0.0,
-                 vp_noise_deg=5.0, shading=True, distorted=True, plants="flat", seed=0, plants_dir=None,
-                 yaw_pivot_m=None, plant_dither_m=PLANT_DITHER_M, plant_rotation_deg=PLANT_ROTATION_DEG,
-                 mirrored_plants=False, weed_diameter_m=WEED_DIAMETER_M):
+    def __init__(self, camera: Camera, crop: Crop, config: TwinConfig | None = None, *, plants_dir=None,
+                 **settings):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
             raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
+        if config is not None and not isinstance(config, TwinConfig):
+            raise TypeError(f"config must be a TwinConfig, got {type(config).__name__}")
         self.camera = camera
         self.crop = crop
-        self.weed_cover = check_fraction(weed_cover, "weed_cover")
-        self.missing = check_fraction(missing, "missing")
-        self.double = check_fraction(double, "double")
-        self.vp_noise_deg = check_below(vp_noise_deg, "vp_noise_deg", 0.0, 45.0)
-        self.yaw_pivot_m = None if yaw_pivot_m is None else check_non_negative(yaw_pivot_m, "yaw_pivot_m")
-        self.plant_dither_m = check_non_negative(plant_dither_m, "plant_dither_m")
-        self.plant_rotation_deg = check_below(plant_rotation_deg, "plant_rotation_deg", 0.0, 90.0)
-        self.shading = bool(shading)
-        self.distorted = bool(distorted)
-        check_choice(plants, "plants", PLANT_MODELS)
-        self.plants = plants
-        self.seed = check_int(seed, "seed", 0)
+        self.config = TwinConfig.from_settings(config, **settings)
+        for field in dataclasses.fields(self.config):       # twin.weed_cover, twin.seed ...
+            setattr(self, field.name, getattr(self.config, field.name))
         self.plants_dir = Path(plants_dir) if plants_dir is not None else PLANTS_DIR
-        self.mirrored_plants = bool(mirrored_plants)
-        self.weed_diameter_m = check_weed_diameter(weed_diameter_m)
         self._plants = load_sprite_set(str(self.plants_dir / crop.name))
         if self.mirrored_plants:
             self._plants = tuple(_Sprite(_mirror_union(sp.levels[0])) for sp in self._plants)
@@ -262,12 +318,14 @@ class FieldTwin:
         self._setup_canvas()
 
     def __repr__(self):
-        return (f"FieldTwin({self.crop.name}, weed_cover={self.weed_cover}, missing={self.missing}, "
-                f"double={self.double}, vp_noise_deg={self.vp_noise_deg}, shading={self.shading}, "
-                f"distorted={self.distorted}, plants={self.plants!r}, seed={self.seed}"
-                + ("" if self.yaw_pivot_m is None else f", yaw_pivot_m={self.yaw_pivot_m}")
-                + f", plant_dither_m={self.plant_dither_m}, plant_rotation_deg={self.plant_rotation_deg}"
-                + (", mirrored_plants=True" if self.mirrored_plants else "") + ")")
+        changed = ", ".join(f"{f.name}={getattr(self.config, f.name)!r}" for f in dataclasses.fields(self.config)
+                            if getattr(self.config, f.name) != f.default)
+        return f"FieldTwin({self.crop.name}" + (f", {changed}" if changed else "") + ")"
+
+    def replace(self, **settings) -> "FieldTwin":
+        """This twin (same camera, crop and sprites) with some settings of its :class:`TwinConfig` replaced."""
+        return FieldTwin(self.camera, self.crop, TwinConfig.from_settings(self.config, **settings),
+                         plants_dir=self.plants_dir)
 
     # ------------------------------------------------------------------ geometry set-up
     def _setup_canvas(self):
@@ -372,15 +430,6 @@ class FieldTwin:
         )
         return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
 
-    def _with(self, **changes) -> "FieldTwin":
-        """This twin with some parameters changed (for its calibration frames)."""
-        params = dict(weed_cover=self.weed_cover, missing=self.missing, double=self.double,
-                      vp_noise_deg=self.vp_noise_deg, shading=self.shading, distorted=self.distorted,
-                      plants=self.plants, seed=self.seed, plants_dir=self.plants_dir, yaw_pivot_m=self.yaw_pivot_m,
-                      plant_dither_m=self.plant_dither_m, plant_rotation_deg=self.plant_rotation_deg,
-                      mirrored_plants=self.mirrored_plants)
-        return FieldTwin(self.camera, self.crop, **(params | changes))
-
     def crop_tint(self):
         """Target tint (a*, b*) a user would pick on this field (section 2.1).
 
@@ -389,7 +438,7 @@ class FieldTwin:
         drawn the region of interest around sunlit crop.
         """
         # in full light, as a user would pick a sunlit patch of crop
-        frame = self._with(shading=False).render(0.0, index=_CALIBRATION_INDEX)
+        frame = self.replace(shading=False).render(0.0, index=_CALIBRATION_INDEX)
         return target_tint(frame.rgb, roi=frame.mask_crop)
 
     def row_width_m(self, n_frames: int = 8) -> float:
@@ -404,7 +453,7 @@ class FieldTwin:
         sowing line, in 1 cm bins, and where it falls below one half.
         """
         n_frames = check_int(n_frames, "n_frames", 1)
-        calib = self._with(weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0, shading=False)
+        calib = self.replace(weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0, shading=False)
         X, _ = self._captured_ground
         d = self.crop.distance_to_rows_m(X)
         ok = np.isfinite(d)

@@ -1,0 +1,80 @@
+import dataclasses
+import math
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import rowlib.camera
+import rowlib.twin
+import rowlib.study.sweeps as ex
+from rowlib.study.crbd import DEFAULT_CRBD_DIR
+from rowlib import Camera, Crop
+from rowlib.twin import FieldTwin
+from rowlib.study.profiles import folded_profile, profile_shape, profile_summary, row_profiles
+from rowlib.study.sweeps import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
+from rowlib.multiband import MultiBandHistogram
+from rowlib.pattern import PatternMatcher
+from rowlib.single_histogram import SingleHistogram
+
+COLUMNS = ["crop", "condition", "offset_m", "algorithm", "variant", "options", "index", "estimate_m", "confidence"]
+TINY_VARIANTS = (Variant("Pattern", "20 Lines"), Variant("Hist", "No Dist."))
+
+
+def test_folded_profile_bins_the_cover_by_phase():
+    phase = np.tile(np.linspace(-0.5, 0.5, 40, endpoint=False), (3, 1))
+    mask = np.abs(phase) < 0.1
+    profile = folded_profile(mask, phase, n_bins=10)
+    assert profile.tolist() == [0, 0, 0, 0, 1, 1, 0, 0, 0, 0]
+    phase[0] = np.nan                                   # ignored pixels
+    assert np.array_equal(folded_profile(~mask, phase, n_bins=10), 1 - profile)
+    with pytest.raises(ValueError, match="n_bins must be even"):
+        folded_profile(mask, phase, n_bins=9)
+    with pytest.raises(ValueError, match="bins hold no pixel"):
+        folded_profile(mask, phase, n_bins=80)
+    with pytest.raises(ValueError, match="mask must be a bool"):
+        folded_profile(mask.astype(np.uint8), phase)
+    with pytest.raises(ValueError, match="no finite value"):
+        folded_profile(mask, np.full(phase.shape, np.nan))
+    with pytest.raises(ValueError, match=r"\[-0.5, 0.5\)"):
+        folded_profile(mask, phase + 0.6, n_bins=10)
+
+
+def test_profile_shape_tells_a_sharp_band_from_a_spread_crop():
+    centres = (np.arange(200) + 0.5) / 200 - 0.5
+    box = (np.abs(centres) < 0.1).astype(float)
+    sharp = profile_shape(0.2 + 0.5 * box)              # a floor and a half-filled band: the same widths
+    assert sharp["width50"] == pytest.approx(0.1) and sharp["tail_ratio"] == pytest.approx(1.8)
+    assert sharp["floor_cover"] == pytest.approx(0.2) and sharp["line_cover"] == pytest.approx(0.7)
+    spread = profile_shape(np.exp(-0.5 * (centres / 0.05) ** 2))
+    assert spread["width50"] == pytest.approx(2 * 0.6745 * 0.05, rel=0.02)
+    assert spread["tail_ratio"] == pytest.approx(1.6449 / 0.6745, rel=0.02)
+    with pytest.raises(ValueError, match="flat"):
+        profile_shape(np.full(10, 0.3))
+    with pytest.raises(ValueError, match="even number"):
+        profile_shape(np.ones(5))
+
+
+@pytest.mark.skipif(not (DEFAULT_CRBD_DIR / "Images").is_dir(),
+                    reason=f"CRBD tuning split not found at {DEFAULT_CRBD_DIR} (not bundled with rowlib)")
+def test_row_profiles_of_real_and_twin_rows():
+    profiles = row_profiles(n_frames=2, n_bins=50)
+    assert set(profiles) == {("CRBD", "ExG above local mean"), ("CRBD", "ExG Otsu"), ("twin maize", "segmented"),
+                             ("twin maize", "crop mask"), ("twin soybean", "segmented"), ("twin soybean", "crop mask")}
+    assert profiles[("CRBD", "ExG Otsu")].shape == (56, 50) and profiles[("twin maize", "segmented")].shape == (2, 50)
+    table = profile_summary(profiles)
+    assert list(table.columns) == ["n_images", "line_cover", "floor_cover", "width50", "width90", "tail_ratio",
+                                   "tail_ratio_q25", "tail_ratio_q75"]
+    # the twin's exact crop mask fills its rows and leaves the midway between them nearly bare
+    exact = profiles[("twin soybean", "crop mask")]
+    assert exact[:, 24:26].min() > 0.9 and exact[:, [0, -1]].max() < 0.05
+    with pytest.raises(ValueError, match="at least one"):
+        profile_summary({})
+
