@@ -269,3 +269,261 @@ def test_cli_missing_ground_truth(tmp_path):
     r = run_cli("score", pred, tmp_path / "GT")
     assert r.returncode != 0
     assert "missing ground truth" in r.stderr and "crop_row_005.crp" in r.stderr
+
+
+# --- the command line never scores silently wrong -------------------------------
+# Inputs are built in tmp_path from random colour frames and hand-made ground
+# truth, so these tests need no CRBD files.
+
+
+def write_colour_image(path, seed=0, shape=(240, 320)):
+    import cv2
+
+    rgb = np.random.default_rng(seed).integers(0, 256, (*shape, 3), dtype=np.uint8)
+    assert cv2.imwrite(str(path), rgb)
+    return path
+
+
+def perspective_gt(n_lines=240, horizon_v=-100.0, slope=0.3, c=0.0):
+    """Ground truth of rows converging on a horizon at image row ``horizon_v``."""
+    v = np.arange(240 - n_lines, 240, dtype=float)
+    return GroundTruth(v0=240 - n_lines, c_px=np.full(n_lines, c), d_px=slope * (v - horizon_v))
+
+
+def write_gt(path, gt):
+    path.write_text("".join(f"{c:.6f}\t{d:.6f}\n" for c, d in zip(gt.c_px, gt.d_px)))
+    return path
+
+
+def scoring_folders(tmp_path, numbers=(1, 2, 3), shift_frac=0.05):
+    """pred/ and GT/ folders: rows -1, 0, 1 of the ground truth, shifted right by shift_frac * d_v."""
+    pred, gtd = tmp_path / "pred", tmp_path / "GT"
+    pred.mkdir()
+    gtd.mkdir()
+    for n in numbers:
+        gt = perspective_gt(c=float(n))
+        write_gt(gtd / f"crop_row_{n:03d}.crp", gt)
+        crbd.write_rows(pred / f"crop_row_{n:03d}.txt", rows_of(gt, -1) + shift_frac * gt.d_px[:, None])
+    return pred, gtd
+
+
+def cli(capsys, *args):
+    status = crbd.main([str(a) for a in args])
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+def test_score_prints_both_sigmas(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path)
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 0 and err == ""
+    # off by 0.05 d on every row: 1 - (0.05 / 0.1)**2 = 0.75 and 1 - (0.05 / 0.3)**2 = 0.9722
+    assert "images: 3\n" in out
+    assert "sigma 0.1 (the benchmark's): mean CRDA: 0.7500  median CRDA: 0.7500" in out
+    assert "sigma 0.3: mean CRDA: 0.9722  median CRDA: 0.9722" in out
+
+
+def test_score_nan_line_is_named_and_the_others_scored(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path)
+    p = pred / "crop_row_002.txt"
+    lines = p.read_text().splitlines()
+    lines[100] = "nan\t160.0\t200.0"
+    p.write_text("\n".join(lines) + "\n")
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 2
+    assert "crop_row_002.txt" in err and "line 101" in err and "not finite" in err
+    assert "images: 2 of 3 (1 rejected" in out and "mean CRDA: 0.7500" in out and "nan" not in out
+
+
+def test_ground_truth_cut_to_its_first_lines_is_refused(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path)
+    p = gtd / "crop_row_003.crp"
+    p.write_text("".join(p.read_text().splitlines(keepends=True)[:50]))  # head -n 50
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 2
+    assert "crop_row_003.crp" in err and "looks cut" in err
+    assert "images: 2 of 3" in out
+
+
+def test_ground_truth_starting_below_the_top_is_accepted(tmp_path):
+    # A legitimate short file: the crop fades out above v0 = 90, the horizon is far above the image.
+    p = write_gt(tmp_path / "crop_row_001.crp", perspective_gt(n_lines=150, horizon_v=-100.0))
+    gt = crbd.check_ground_truth(crbd.read_ground_truth(p), path=p)
+    assert gt.v0 == 90
+    assert crbd.ground_truth_horizon(gt) == pytest.approx(-100.0)
+
+
+@pytest.mark.parametrize("horizon_v, cut_to, refused", [(-100.0, 50, True), (-100.0, 200, False), (0.0, 200, True),
+                                                        (20.0, 240, False)])
+def test_check_ground_truth_horizon_rule(horizon_v, cut_to, refused):
+    # A cut keeps the first cut_to lines of a full file; read as the bottom rows, the horizon moves down.
+    full = perspective_gt(n_lines=240, horizon_v=horizon_v)
+    cut = GroundTruth(v0=240 - cut_to, c_px=full.c_px[:cut_to], d_px=full.d_px[:cut_to])
+    assert crbd.ground_truth_horizon(cut) == pytest.approx(horizon_v + 240 - cut_to)
+    if refused:
+        with pytest.raises(crbd.CrbdError, match="looks cut"):
+            crbd.check_ground_truth(cut)
+    else:
+        assert crbd.check_ground_truth(cut) is cut
+
+
+def test_binary_ground_truth_is_named(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path)
+    (gtd / "crop_row_001.crp").write_bytes(bytes(range(256)) * 4)
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 2
+    assert "crop_row_001.crp" in err and "not a text file" in err
+    assert "Traceback" not in err and "images: 2 of 3" in out
+
+
+def test_missing_predictions_are_listed_and_nothing_scored(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path, numbers=range(1, 57))
+    for n in range(5, 57):
+        (pred / f"crop_row_{n:03d}.txt").unlink()
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 2
+    assert "missing predictions for 52 ground-truth files" in err
+    assert "crop_row_005.crp" in err and "crop_row_056.crp" in err and "crop_row_004.crp" not in err
+    assert "CRDA" not in out
+
+
+def test_allow_missing_scores_the_pairs_and_still_lists_the_missing(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path, numbers=range(1, 7))
+    (gtd / "crop_row_006.crp").unlink()
+    (pred / "crop_row_005.txt").unlink()
+    status, out, err = cli(capsys, "score", pred, gtd, "--allow-missing")
+    assert status == 0
+    assert "warning: missing predictions for 1 ground-truth files" in err and "crop_row_005.crp" in err
+    assert "missing ground truth for 1 predictions" in err and "crop_row_006.crp" in err
+    assert "images: 4 of 6 (2 files without a partner left out)" in out and "mean CRDA: 0.7500" in out
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 2 and "crop_row_006.crp" in err and "CRDA" not in out
+
+
+def test_two_predictions_for_one_image_are_named(tmp_path, capsys):
+    pred, gtd = scoring_folders(tmp_path)
+    shutil.copy(pred / "crop_row_001.txt", pred / "crop_row_001.tmg")
+    status, out, err = cli(capsys, "score", pred, gtd)
+    assert status == 2
+    assert "crop_row_001.tmg" in err and "crop_row_001.txt" in err and "missing" not in err
+    assert "images: 2 of 3" in out
+
+
+def image_folder(tmp_path, numbers=(1, 2, 3)):
+    images = tmp_path / "Images"
+    images.mkdir()
+    for n in numbers:
+        write_colour_image(images / f"crop_row_{n:03d}.JPG", seed=n)
+    return images
+
+
+def test_predict_grayscale_image_is_named_and_the_others_go_on(tmp_path, capsys):
+    import cv2
+
+    images = image_folder(tmp_path)
+    gray = np.random.default_rng(5).integers(0, 256, (240, 320), dtype=np.uint8)
+    cv2.imwrite(str(images / "crop_row_002.JPG"), gray)
+    status, out, err = cli(capsys, "predict", images, tmp_path / "out")
+    assert status == 2
+    assert "crop_row_002.JPG" in err and "no colour" in err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["crop_row_001.txt", "crop_row_003.txt"]
+    assert "wrote 2 of 3 results" in out
+
+
+def test_predict_one_pixel_image_is_named(tmp_path, capsys):
+    images = image_folder(tmp_path)
+    write_colour_image(images / "crop_row_004.png", shape=(1, 1))
+    status, out, err = cli(capsys, "predict", images, tmp_path / "out")
+    assert status == 2
+    assert "crop_row_004.png" in err and "1x1 px" in err and "Traceback" not in err
+    assert len(list((tmp_path / "out").iterdir())) == 3
+
+
+def test_predict_unreadable_image_does_not_stop_the_run(tmp_path, capsys):
+    # Tests run as root, where chmod 000 does not stop reading: a link to itself
+    # fails to open with ELOOP, a real operating-system error.
+    images = image_folder(tmp_path)
+    (images / "crop_row_002.JPG").unlink()
+    (images / "crop_row_002.JPG").symlink_to("crop_row_002.JPG")
+    status, out, err = cli(capsys, "predict", images, tmp_path / "out")
+    assert status == 2
+    assert "crop_row_002.JPG" in err and "cannot read image" in err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["crop_row_001.txt", "crop_row_003.txt"]
+
+
+def test_predict_permission_denied_does_not_stop_the_run(tmp_path, capsys, monkeypatch):
+    # EACCES, which chmod 000 gives a non-root user, simulated at the read itself.
+    images = image_folder(tmp_path)
+    read_bytes = crbd.Path.read_bytes
+
+    def denied(self):
+        if self.name == "crop_row_001.JPG":
+            raise PermissionError(13, "Permission denied", str(self))
+        return read_bytes(self)
+
+    monkeypatch.setattr(crbd.Path, "read_bytes", denied)
+    status, out, err = cli(capsys, "predict", images, tmp_path / "out")
+    assert status == 2
+    assert "crop_row_001.JPG" in err and "Permission denied" in err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["crop_row_002.txt", "crop_row_003.txt"]
+
+
+def test_predict_deletes_the_stale_result_of_a_failed_image(tmp_path, capsys):
+    images = image_folder(tmp_path)
+    out_dir = tmp_path / "out"
+    assert cli(capsys, "predict", images, out_dir)[0] == 0
+    (images / "crop_row_003.JPG").write_bytes(b"no longer an image")
+    status, out, err = cli(capsys, "predict", images, out_dir)
+    assert status == 2 and "crop_row_003.JPG" in err and "deleted its earlier result" in err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["crop_row_001.txt", "crop_row_002.txt"]
+
+
+def test_predict_refuses_a_folder_with_other_results(tmp_path, capsys):
+    images = image_folder(tmp_path)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    crbd.write_rows(out_dir / "crop_row_099.txt", np.tile([100.0, 160.0, 220.0], (240, 1)))
+    status, out, err = cli(capsys, "predict", images, out_dir)
+    assert status == 2
+    assert "crop_row_099.txt" in err and "--overwrite" in err
+    assert [p.name for p in out_dir.iterdir()] == ["crop_row_099.txt"]  # nothing written
+    status, out, err = cli(capsys, "predict", images, out_dir, "--overwrite")
+    assert status == 0 and "deleted" in err and "crop_row_099.txt" in err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["crop_row_001.txt", "crop_row_002.txt", "crop_row_003.txt"]
+    before = {p.name: p.read_bytes() for p in out_dir.iterdir()}
+    assert cli(capsys, "predict", images, out_dir)[0] == 0  # a re-run into its own folder is fine
+    assert {p.name: p.read_bytes() for p in out_dir.iterdir()} == before
+
+
+def test_predict_refuses_a_folder_with_other_files(tmp_path, capsys):
+    images = image_folder(tmp_path, numbers=(1,))
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    (out_dir / "notes.md").write_text("mine")
+    status, out, err = cli(capsys, "predict", images, out_dir)
+    assert status == 2 and "notes.md" in err
+    status, out, err = cli(capsys, "predict", images, out_dir, "--overwrite")
+    assert status == 0
+    assert sorted(p.name for p in out_dir.iterdir()) == ["crop_row_001.txt", "notes.md"]  # not a result: kept
+
+
+def test_internal_error_exits_1(tmp_path, capsys, monkeypatch):
+    images = image_folder(tmp_path, numbers=(1,))
+
+    def broken(rgb, **kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(crbd, "predict_rows", broken)
+    status, out, err = cli(capsys, "predict", images, tmp_path / "out")
+    assert status == 1
+    assert "RuntimeError: a bug" in err and "internal error" in err
+
+
+@needs_crbd
+def test_crbd_ground_truth_passes_the_horizon_check_and_its_cuts_do_not():
+    for n in crbd.list_images(CRBD / "Images"):
+        path = crbd.ground_truth_path(CRBD / "GT", n)
+        gt = crbd.check_ground_truth(crbd.read_ground_truth(path), path=path)
+        cut = GroundTruth(v0=190, c_px=gt.c_px[:50], d_px=gt.d_px[:50])
+        with pytest.raises(crbd.CrbdError, match="looks cut"):
+            crbd.check_ground_truth(cut)

@@ -8,8 +8,16 @@ files, implements CRDA exactly as the benchmark defines it, runs the
 self-calibrating pattern search of :mod:`rowlib.selfcal` on its images and
 offers a command line::
 
-    python -m rowlib.study.crbd predict IMAGES_DIR OUT_DIR
-    python -m rowlib.study.crbd score PRED_DIR GT_DIR
+    python -m rowlib.study.crbd predict IMAGES_DIR OUT_DIR [--overwrite]
+    python -m rowlib.study.crbd score PRED_DIR GT_DIR [-v] [--allow-missing]
+
+``score`` prints the mean and median CRDA at the benchmark's sigma = 0.1 and
+at 0.3 (which some published figures use). Neither command ever scores
+silently wrong: an image or file that cannot be used (unreadable, binary,
+grayscale, not 320x240, a non-finite number, a ground truth that looks cut),
+predictions and ground truth that do not pair one to one, or an output folder
+that holds other results is named on stderr, and the exit status is 2 (0 when
+all is well, 1 on an internal error).
 
 The project never bundles CRBD: every function takes the folder as an argument
 (default :data:`DEFAULT_CRBD_DIR`, ``../shared/crbd-train`` next to the repo).
@@ -43,7 +51,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._validate import check_fraction, check_positive, check_rgb
+from .._validate import check_finite, check_fraction, check_positive, check_rgb
 from .._io import atomic_write
 from ..segmentation import excess_green, segment_index
 from ..selfcal import RowFit, fit_rows
@@ -59,6 +67,9 @@ __all__ = [
     "read_image",
     "ground_truth_path",
     "read_ground_truth",
+    "ground_truth_horizon",
+    "HORIZON_MARGIN_PX",
+    "check_ground_truth",
     "row_phase",
     "read_rows",
     "write_rows",
@@ -68,7 +79,13 @@ __all__ = [
     "predict_rows",
     "fit_image",
     "rows_from_fit",
+    "result_name",
+    "PredictReport",
+    "predict_files",
     "predict_folder",
+    "SIGMAS",
+    "ScoreReport",
+    "score_files",
     "score_folder",
     "resolve_crbd_dir",
     "plant_fraction",
@@ -172,7 +189,8 @@ def list_images(images_dir) -> dict[int, Path]:
     found = {}
     for p in images_dir.iterdir():
         m = _NAME_RE.match(p.name)
-        if m and m.group(2).lower() in ("jpg", "jpeg", "png") and p.is_file():
+        # not is_file(): a dangling or looping link is reported by read_image, never skipped silently
+        if m and m.group(2).lower() in ("jpg", "jpeg", "png") and not p.is_dir():
             n = int(m.group(1))
             if n in found:
                 raise CrbdError(f"two images with number {n} in images_dir={str(images_dir)!r}")
@@ -183,18 +201,27 @@ def list_images(images_dir) -> dict[int, Path]:
 
 
 def read_image(path) -> np.ndarray:
-    """Read an image as an ``(H, W, 3)`` uint8 RGB array (not BGR).
+    """Read a colour image as an ``(H, W, 3)`` uint8 RGB array (not BGR).
 
     Raises
     ------
     CrbdError
-        If the file cannot be read or decoded.
+        If the file cannot be opened or decoded, or holds no colour (red,
+        green and blue equal at every pixel, as in a grayscale image: the
+        segmentation needs colour, and would find rows in noise). The message
+        names the file and the reason.
     """
     path = Path(path)
-    buf = np.fromfile(path, np.uint8) if path.is_file() else None
-    bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf is not None and buf.size else None
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise CrbdError(f"cannot read image path={str(path)!r}: {exc.strerror or exc}") from None
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
     if bgr is None:
-        raise CrbdError(f"cannot read image path={str(path)!r} (missing or not an image)")
+        raise CrbdError(f"cannot read image path={str(path)!r}: not an image (cannot be decoded)")
+    if (bgr[..., 0] == bgr[..., 1]).all() and (bgr[..., 1] == bgr[..., 2]).all():
+        raise CrbdError(f"image path={str(path)!r} has no colour (R = G = B everywhere, a grayscale image): "
+                        "the excess-green segmentation needs a colour image")
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
@@ -207,8 +234,49 @@ def ground_truth_path(gt_dir, number: int) -> Path:
     return Path(gt_dir) / f"crop_row_{int(number):03d}.crp"
 
 
+def _read_table(path, n_cols: int, what: str) -> np.ndarray:
+    """Lines of ``n_cols`` finite numbers from a text file, as an ``(n, n_cols)`` array.
+
+    Trailing empty lines are ignored; any other line that is not ``n_cols``
+    finite numbers (an empty line too, which would shift the image rows of
+    all that follow) raises :class:`CrbdError` naming the file and the line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CrbdError(f"missing {what} path={str(path)!r}")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise CrbdError(f"cannot read {what} path={str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+        if "\x00" in text:
+            raise UnicodeError
+    except UnicodeError:
+        raise CrbdError(f"{what} path={str(path)!r} is not a text file (binary content)") from None
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    rows = []
+    for k, line in enumerate(lines, 1):
+        parts = line.split()
+        try:
+            if len(parts) != n_cols:
+                raise ValueError
+            values = [float(x) for x in parts]
+        except ValueError:
+            raise CrbdError(f"{what} path={str(path)!r}: line {k} must hold {n_cols} numbers, got {line!r}") from None
+        if not all(math.isfinite(x) for x in values):
+            raise CrbdError(f"{what} path={str(path)!r}: line {k} holds a number that is not finite: {line!r}")
+        rows.append(values)
+    return np.array(rows, float).reshape(len(rows), n_cols)
+
+
 def read_ground_truth(path, *, height_px: int = IMAGE_SIZE[0]) -> GroundTruth:
     """Parse a CRBD ground-truth file ``crop_row_NNN.crp``.
+
+    Only the file's format is checked here; :func:`check_ground_truth` also
+    checks that it is consistent with its last line being the image's bottom.
 
     Parameters
     ----------
@@ -224,29 +292,93 @@ def read_ground_truth(path, *, height_px: int = IMAGE_SIZE[0]) -> GroundTruth:
     Raises
     ------
     CrbdError
-        If the file is missing, empty, has more than H lines, a line without
-        two numbers, or a non-positive row spacing.
+        If the file is missing, unreadable, not text, empty, has more than H
+        lines, a line without two finite numbers, or a non-positive row
+        spacing; the message names the file (and the line).
     """
-    path = Path(path)
-    if not path.is_file():
-        raise CrbdError(f"missing ground truth path={str(path)!r}")
-    rows = []
-    for k, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        parts = line.split()
-        try:
-            if len(parts) != 2:
-                raise ValueError
-            rows.append((float(parts[0]), float(parts[1])))
-        except ValueError:
-            raise CrbdError(f"{path}: line {k} must hold two numbers 'c_v d_v', got {line!r}") from None
-    if not rows or len(rows) > height_px:
-        raise CrbdError(f"{path}: expected 1..{height_px} lines, got {len(rows)}")
-    a = np.array(rows)
-    if not np.isfinite(a).all() or (a[:, 1] <= 0).any():
-        raise CrbdError(f"{path}: c_v must be finite and d_v > 0 on every line")
+    a = _read_table(path, 2, "ground truth")
+    if not 1 <= len(a) <= height_px:
+        raise CrbdError(f"ground truth path={str(path)!r}: expected 1..{height_px} lines, got {len(a)}")
+    bad = np.flatnonzero(a[:, 1] <= 0)
+    if bad.size:
+        raise CrbdError(f"ground truth path={str(path)!r}: line {bad[0] + 1}: the row spacing d_v must be > 0, "
+                        f"got {a[bad[0], 1]}")
     return GroundTruth(v0=height_px - len(a), c_px=a[:, 0].copy(), d_px=a[:, 1].copy())
+
+
+def ground_truth_horizon(gt: GroundTruth) -> float:
+    """The image row where the ground truth's row spacing would reach zero.
+
+    Under perspective the spacing of parallel rows on the ground grows
+    linearly with the image row, ``d_v = a (v - v_h)``, from zero on the
+    horizon ``v_h``. This is ``v_h`` of the least-squares line through the
+    file's ``(v, d_v)``; ``-inf`` when the spacing does not grow downwards
+    (or there are fewer than two lines).
+
+    Examples
+    --------
+    >>> gt = GroundTruth(v0=200, c_px=np.zeros(40), d_px=0.5 * (np.arange(200, 240) + 60))
+    >>> round(ground_truth_horizon(gt), 6)
+    -60.0
+    """
+    if len(gt.d_px) < 2:
+        return -math.inf
+    slope, intercept = np.polyfit(gt.v.astype(float), gt.d_px, 1)
+    return float(-intercept / slope) if slope > 0 else -math.inf
+
+
+#: How far below the image's top row the horizon implied by a ground truth
+#: (:func:`ground_truth_horizon`) may lie before :func:`check_ground_truth`
+#: takes the file for a cut one (a tenth of CRBD's 240 rows; on the 56
+#: images of the tuning split the horizon lies at most 7 rows below the top).
+HORIZON_MARGIN_PX = 24.0
+
+
+def check_ground_truth(gt: GroundTruth, *, path=None, horizon_margin_px: float = HORIZON_MARGIN_PX) -> GroundTruth:
+    """Check that a ground truth can end on the image's bottom row.
+
+    A ``.crp`` file does not say where it starts: v0 = H - number of lines,
+    and a legitimate file starts below the top (v0 > 0) when the top rows
+    show no crop. A file that lost its last lines (cut after line n) is thus
+    read as the bottom n rows, shifted down. What gives it away is the
+    perspective: the rows' spacing then reaches zero (the horizon,
+    :func:`ground_truth_horizon`) far inside the image, where a real camera
+    over a field shows ground with crop rows still wide apart. The file is
+    refused when that horizon lies more than ``horizon_margin_px`` below the
+    image's top row. A cut that keeps the horizon above that line (a few
+    lines lost from a file whose horizon is far above the image) cannot be
+    told from a shorter crop and is not detected.
+
+    Parameters
+    ----------
+    gt : GroundTruth
+    path : str or Path, optional
+        The file, for the message.
+    horizon_margin_px : float
+        How far inside the image the horizon may lie (default
+        :data:`HORIZON_MARGIN_PX`).
+
+    Returns
+    -------
+    gt : GroundTruth
+        Unchanged.
+
+    Raises
+    ------
+    CrbdError
+        If the implied horizon lies below ``horizon_margin_px``.
+    """
+    horizon_margin_px = check_finite(horizon_margin_px, "horizon_margin_px")
+    v_h = ground_truth_horizon(gt)
+    if v_h > horizon_margin_px:
+        name = f"path={str(path)!r}" if path is not None else f"with {len(gt.c_px)} lines"
+        raise CrbdError(
+            f"ground truth {name} looks cut: read as image rows {gt.v0}..{gt.v0 + len(gt.c_px) - 1}, its row "
+            f"spacing ({gt.d_px[0]:.1f} px at the top, {gt.d_px[-1]:.1f} px at the bottom) would reach zero at "
+            f"image row {v_h:.0f}, more than horizon_margin_px={horizon_margin_px:g} below the image's top: "
+            f"a file that lost its last lines (CRBD's files end on the bottom row v={gt.v0 + len(gt.c_px) - 1})"
+        )
+    return gt
 
 
 def row_phase(gt: GroundTruth, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:
@@ -285,18 +417,12 @@ def read_rows(path, *, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:
     Raises
     ------
     CrbdError
-        If the file is missing or not H lines of three numbers.
+        If the file is missing, unreadable, not text, or not H lines of three
+        finite numbers; the message names the file (and the line).
     """
-    path = Path(path)
-    if not path.is_file():
-        raise CrbdError(f"missing result file path={str(path)!r}")
-    try:
-        rows = [[float(x) for x in line.split()] for line in path.read_text().splitlines() if line.strip()]
-        a = np.array(rows, float)
-    except ValueError:
-        raise CrbdError(f"{path}: every line must hold three numbers") from None
-    if a.shape != (height_px, 3):
-        raise CrbdError(f"{path}: expected {height_px} lines of 3 numbers, got shape {a.shape}")
+    a = _read_table(path, 3, "result file")
+    if len(a) != height_px:
+        raise CrbdError(f"result file path={str(path)!r}: expected {height_px} lines of 3 numbers, got {len(a)} lines")
     return a
 
 
@@ -472,12 +598,66 @@ def predict_rows(rgb, **fit_kwargs) -> tuple[np.ndarray, RowFit]:
     return rows_from_fit(fit, rgb.shape[0]), fit
 
 
-def predict_folder(images_dir, out_dir, *, progress=None, **fit_kwargs) -> dict[int, RowFit]:
+def result_name(number: int) -> str:
+    """The name of image ``number``'s prediction: ``crop_row_NNN.txt``.
+
+    >>> result_name(7)
+    'crop_row_007.txt'
+    """
+    return f"crop_row_{int(number):03d}.txt"
+
+
+def _list_numbered(folder, suffixes) -> tuple[dict[int, Path], dict[int, list[Path]], list[str]]:
+    """Files ``crop_row_NNN.<suffix>`` of a folder by number (those of the
+    numbers that more than one file claims, e.g. ``crop_row_001.txt`` and
+    ``crop_row_001.tmg``, are left out), those numbers' files, and a message
+    for each such number."""
+    found: dict[int, list[Path]] = {}
+    for p in sorted(Path(folder).iterdir()):
+        m = _NAME_RE.match(p.name)
+        if m and p.suffix.lower() in suffixes and not p.is_dir():
+            found.setdefault(int(m.group(1)), []).append(p)
+    problems = [f"{len(ps)} files claim image {n} in {str(folder)!r}: " + ", ".join(q.name for q in ps)
+                + " (which one to score?)" for n, ps in sorted(found.items()) if len(ps) > 1]
+    dups = {n: ps for n, ps in sorted(found.items()) if len(ps) > 1}
+    return {n: ps[0] for n, ps in sorted(found.items()) if len(ps) == 1}, dups, problems
+
+
+@dataclass(frozen=True)
+class PredictReport:
+    """What :func:`predict_files` did.
+
+    Parameters
+    ----------
+    fits : dict of int to RowFit
+        The fit of every image whose result was written, by image number.
+    problems : tuple of str
+        One message per image that got no result, naming the file and why.
+    removed : tuple of Path
+        Result files deleted: earlier results of the images that failed, and
+        with ``overwrite=True`` the results of images not in the input.
+    """
+
+    fits: dict
+    problems: tuple = ()
+    removed: tuple = ()
+
+
+def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None, **fit_kwargs) -> PredictReport:
     """Predict every image of a folder; write ``out_dir/crop_row_NNN.txt``.
 
     Each result is written atomically (temporary file, then ``os.replace``) as
-    soon as it is computed. An unreadable image does not stop the others; it
-    is reported at the end, when the readable images' results are written.
+    soon as it is computed. An image that cannot be used (unreadable, not an
+    image, no colour, not CRBD's 320x240) gets no result and does not stop the
+    others; its earlier result in ``out_dir``, if any, is deleted, so that
+    no stale result of it is ever scored.
+
+    ``out_dir`` must hold nothing but results of the input's images (a
+    re-run into the same folder is fine): any other file would be scored
+    with this run's results. Unless ``overwrite`` is set such a folder is
+    refused before any work; with ``overwrite`` the results of other images
+    (``crop_row_NNN.txt`` / ``.tmg``) are deleted after the run, and other
+    files are left alone (they are never scored).
 
     Parameters
     ----------
@@ -485,10 +665,69 @@ def predict_folder(images_dir, out_dir, *, progress=None, **fit_kwargs) -> dict[
         Folder of ``crop_row_NNN.JPG`` images.
     out_dir : str or Path
         Output folder (created if missing).
+    overwrite : bool
+        Allow an ``out_dir`` that holds other files (see above).
     progress : callable, optional
         Called as ``progress(number, fit)`` after each image.
     **fit_kwargs
         Options of :func:`rowlib.selfcal.fit_rows`.
+
+    Returns
+    -------
+    report : PredictReport
+
+    Raises
+    ------
+    CrbdError
+        If ``images_dir`` is missing or holds no image, ``out_dir`` is not a
+        folder, or (without ``overwrite``) it holds other files.
+    """
+    images = list_images(images_dir)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CrbdError(f"out_dir must be a folder, got out_dir={str(out_dir)!r} (a file)")
+    ours = {result_name(n) for n in images}
+    others = sorted(p for p in out_dir.iterdir() if p.name not in ours) if out_dir.is_dir() else []
+    if others and not overwrite:
+        shown = ", ".join(p.name for p in others[:8]) + (", ..." if len(others) > 8 else "")
+        raise CrbdError(
+            f"out_dir={str(out_dir)!r} already holds {len(others)} files that are not results of the "
+            f"{len(images)} images of images_dir={str(images_dir)!r} ({shown}); they would be scored with this "
+            "run's results: choose an empty folder, or pass --overwrite (overwrite=True) to delete the other "
+            "results (crop_row_NNN.txt/.tmg) after the run"
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fits, problems, removed = {}, [], []
+    h, w = IMAGE_SIZE
+    for n, path in images.items():
+        out = out_dir / result_name(n)
+        try:
+            rgb = read_image(path)
+            if rgb.shape[:2] != IMAGE_SIZE:
+                raise CrbdError(f"image path={str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]} px; CRBD's images "
+                                f"and its result format are {w}x{h} (W x H)")
+        except CrbdError as exc:
+            msg = str(exc)
+            if out.is_file() or out.is_symlink():
+                out.unlink()
+                removed.append(out)
+                msg += f"; deleted its earlier result {str(out)!r}"
+            problems.append(msg)
+            continue
+        rows_x, fit = predict_rows(rgb, **fit_kwargs)
+        write_rows(out, rows_x)
+        fits[n] = fit
+        if progress is not None:
+            progress(n, fit)
+    for p in others:
+        if overwrite and _NAME_RE.match(p.name) and p.suffix.lower() in (".txt", ".tmg") and not p.is_dir():
+            p.unlink()
+            removed.append(p)
+    return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+
+
+def predict_folder(images_dir, out_dir, *, overwrite: bool = False, progress=None, **fit_kwargs) -> dict[int, RowFit]:
+    """:func:`predict_files`, raising when some image got no result.
 
     Returns
     -------
@@ -497,34 +736,61 @@ def predict_folder(images_dir, out_dir, *, progress=None, **fit_kwargs) -> dict[
     Raises
     ------
     CrbdError
-        If the folder is missing or empty, or (after the other images are
-        done) if some image could not be read; the message names them.
+        As :func:`predict_files`, and (after the other images are done) if
+        some image could not be used; the message names each one.
     """
-    images = list_images(images_dir)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fits, errors = {}, []
-    for n, path in images.items():
-        try:
-            rgb = read_image(path)
-        except CrbdError as exc:
-            errors.append(str(exc))
-            continue
-        rows_x, fit = predict_rows(rgb, **fit_kwargs)
-        write_rows(out_dir / f"crop_row_{n:03d}.txt", rows_x)
-        fits[n] = fit
-        if progress is not None:
-            progress(n, fit)
-    if errors:
+    report = predict_files(images_dir, out_dir, overwrite=overwrite, progress=progress, **fit_kwargs)
+    if report.problems:
         raise CrbdError(
-            f"{len(errors)} of {len(images)} images could not be read "
-            f"({len(fits)} results written to {str(out_dir)!r}):\n  " + "\n  ".join(errors)
+            f"{len(report.problems)} of {len(report.problems) + len(report.fits)} images got no result "
+            f"({len(report.fits)} results written to {str(out_dir)!r}):\n  " + "\n  ".join(report.problems)
         )
-    return fits
+    return report.fits
 
 
-def score_folder(pred_dir, gt_dir, *, sigma: float = 0.1, suffixes=(".txt", ".tmg")) -> dict[int, float]:
-    """CRDA of every prediction in a folder against the ground truth.
+#: The tolerances at which :func:`score_files` scores by default: the
+#: benchmark's sigma = 0.1, and 0.3, which some published figures use.
+SIGMAS = (0.1, 0.3)
+
+
+@dataclass(frozen=True)
+class ScoreReport:
+    """What :func:`score_files` found.
+
+    Parameters
+    ----------
+    crda : dict of float to dict of int to float
+        ``crda[sigma][number]``: the CRDA of each scored image at each sigma.
+    problems : tuple of str
+        One message per file that could not be scored, naming it and why.
+    missing_predictions : tuple of Path
+        Ground-truth files without a prediction.
+    missing_ground_truth : tuple of Path
+        Predictions without a ground-truth file.
+    """
+
+    crda: dict
+    problems: tuple = ()
+    missing_predictions: tuple = ()
+    missing_ground_truth: tuple = ()
+
+    @property
+    def missing(self) -> bool:
+        """Whether predictions and ground truth fail to pair one to one."""
+        return bool(self.missing_predictions or self.missing_ground_truth)
+
+
+def score_files(pred_dir, gt_dir, *, sigmas=SIGMAS, suffixes=(".txt", ".tmg"), allow_missing: bool = False,
+                horizon_margin_px: float = HORIZON_MARGIN_PX) -> ScoreReport:
+    """CRDA of every prediction in a folder against its ground truth.
+
+    Predictions ``crop_row_NNN.txt`` (or ``.tmg``) and ground-truth files
+    ``crop_row_NNN.crp`` must pair one to one. When they do not, nothing is
+    scored unless ``allow_missing`` is set (then the pairs that exist are);
+    either way the report lists the missing files on both sides. A file that
+    cannot be used (see :func:`read_rows`, :func:`read_ground_truth`,
+    :func:`check_ground_truth`), or an image number that two predictions
+    claim, is reported and the other images are scored.
 
     Parameters
     ----------
@@ -532,6 +798,72 @@ def score_folder(pred_dir, gt_dir, *, sigma: float = 0.1, suffixes=(".txt", ".tm
         Folder of ``crop_row_NNN.txt`` (or ``.tmg``) results.
     gt_dir : str or Path
         Folder of ``crop_row_NNN.crp`` ground-truth files.
+    sigmas : sequence of float
+        CRDA tolerances (default :data:`SIGMAS`).
+    suffixes : sequence of str
+        File name endings of the predictions.
+    allow_missing : bool
+        Score the pairs that exist when some files have no partner.
+    horizon_margin_px : float
+        Passed to :func:`check_ground_truth`.
+
+    Returns
+    -------
+    report : ScoreReport
+
+    Raises
+    ------
+    CrbdError
+        If a folder is missing or holds no file of its kind.
+    """
+    pred_dir = _check_dir(pred_dir, "pred_dir")
+    gt_dir = _check_dir(gt_dir, "gt_dir")
+    sigmas = tuple(check_positive(x, "sigmas") for x in sigmas)
+    preds, pred_dups, problems = _list_numbered(pred_dir, tuple(x.lower() for x in suffixes))
+    gts, gt_dups, gt_problems = _list_numbered(gt_dir, (".crp",))
+    if not preds and not pred_dups:
+        raise CrbdError(f"no result file (crop_row_NNN.txt) in pred_dir={str(pred_dir)!r}")
+    problems += gt_problems
+    # a number whose files were left out as duplicates is reported as such, not as missing
+    missing_pred = tuple(gts[n] for n in gts if n not in preds and n not in pred_dups)
+    missing_gt = tuple(ground_truth_path(gt_dir, n) for n in preds if n not in gts and n not in gt_dups)
+    crdas = {s: {} for s in sigmas}
+    if not (missing_pred or missing_gt) or allow_missing:
+        for n in sorted(set(preds) & set(gts)):
+            try:
+                rows_x = read_rows(preds[n])
+                gt = check_ground_truth(read_ground_truth(gts[n]), path=gts[n], horizon_margin_px=horizon_margin_px)
+            except CrbdError as exc:
+                problems.append(str(exc))
+                continue
+            for s in sigmas:
+                crdas[s][n] = crda(rows_x, gt, sigma=s)
+    return ScoreReport(crda=crdas, problems=tuple(problems), missing_predictions=missing_pred,
+                       missing_ground_truth=missing_gt)
+
+
+def _missing_lines(report: ScoreReport) -> list[str]:
+    out = []
+    if report.missing_predictions:
+        out.append(f"missing predictions for {len(report.missing_predictions)} ground-truth files: "
+                   + ", ".join(str(p) for p in report.missing_predictions))
+    if report.missing_ground_truth:
+        out.append(f"missing ground truth for {len(report.missing_ground_truth)} predictions: "
+                   + ", ".join(str(p) for p in report.missing_ground_truth))
+    return out
+
+
+def score_folder(pred_dir, gt_dir, *, sigma: float = 0.1, suffixes=(".txt", ".tmg")) -> dict[int, float]:
+    """CRDA of every prediction in a folder; every file must pair and be valid.
+
+    Parameters
+    ----------
+    pred_dir : str or Path
+        Folder of ``crop_row_NNN.txt`` (or ``.tmg``) results.
+    gt_dir : str or Path
+        Folder of ``crop_row_NNN.crp`` ground-truth files.
+    sigma : float
+        CRDA tolerance.
 
     Returns
     -------
@@ -541,24 +873,15 @@ def score_folder(pred_dir, gt_dir, *, sigma: float = 0.1, suffixes=(".txt", ".tm
     Raises
     ------
     CrbdError
-        If a folder is missing, holds no result, or a result has no ground truth.
+        If a folder is missing or empty, predictions and ground truth do not
+        pair one to one, or a file cannot be used (:func:`score_files`); the
+        message names every such file.
     """
-    pred_dir = _check_dir(pred_dir, "pred_dir")
-    gt_dir = _check_dir(gt_dir, "gt_dir")
-    preds = {}
-    for p in pred_dir.iterdir():
-        m = _NAME_RE.match(p.name)
-        if m and p.suffix.lower() in suffixes:
-            preds[int(m.group(1))] = p
-    if not preds:
-        raise CrbdError(f"no result file (crop_row_NNN.txt) in pred_dir={str(pred_dir)!r}")
-    scores = {}
-    for n in sorted(preds):
-        gt_path = ground_truth_path(gt_dir, n)
-        if not gt_path.is_file():
-            raise CrbdError(f"missing ground truth for image {n}: {str(gt_path)!r}")
-        scores[n] = crda(read_rows(preds[n]), read_ground_truth(gt_path), sigma=sigma)
-    return scores
+    report = score_files(pred_dir, gt_dir, sigmas=(sigma,), suffixes=suffixes)
+    lines = _missing_lines(report) + list(report.problems)
+    if lines:
+        raise CrbdError("cannot score every image:\n  " + "\n  ".join(lines))
+    return report.crda[sigma]
 
 
 def resolve_crbd_dir(crbd_dir=None) -> Path:
@@ -751,51 +1074,110 @@ def crossed_sowing(rgb, angle_deg: float, *, weight: float = 0.5) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 
+def _warn(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+
+
 def _cmd_predict(args) -> int:
     import time
 
     t0 = time.perf_counter()
-    fits = predict_folder(args.images_dir, args.out_dir)
+    report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite)
     dt = time.perf_counter() - t0
-    print(f"wrote {len(fits)} results to {args.out_dir} ({1000 * dt / len(fits):.1f} ms per image incl. I/O)")
-    return 0
+    for msg in report.problems:
+        _warn(msg)
+    for path in report.removed:
+        print(f"deleted {path}", file=sys.stderr)
+    n_all = len(report.fits) + len(report.problems)
+    per_image = f" ({1000 * dt / len(report.fits):.1f} ms per image incl. I/O)" if report.fits else ""
+    print(f"wrote {len(report.fits)} of {n_all} results to {args.out_dir}{per_image}")
+    return 2 if report.problems else 0
 
 
 def _cmd_score(args) -> int:
-    scores = score_folder(args.pred_dir, args.gt_dir)
-    vals = np.array(list(scores.values()))
+    report = score_files(args.pred_dir, args.gt_dir, allow_missing=args.allow_missing)
+    for msg in _missing_lines(report):
+        _warn(msg) if not args.allow_missing else print(f"warning: {msg}", file=sys.stderr)
+    for msg in report.problems:
+        _warn(msg)
+    if report.missing and not args.allow_missing:
+        _warn("predictions and ground truth must pair one to one: nothing scored "
+              "(--allow-missing scores the pairs that exist)")
+        return 2
+    scores = report.crda
+    numbers = sorted(scores[SIGMAS[0]])
     if args.verbose:
-        for n, s in scores.items():
-            print(f"crop_row_{n:03d}\t{s:.4f}")
-    print(f"images: {len(vals)}")
-    print(f"mean CRDA: {vals.mean():.4f}")
-    print(f"median CRDA: {np.median(vals):.4f}")
-    return 0
+        print("image\t" + "\t".join(f"sigma={s:g}" for s in SIGMAS))
+        for n in numbers:
+            print(f"crop_row_{n:03d}\t" + "\t".join(f"{scores[s][n]:.4f}" for s in SIGMAS))
+    n_pairs = len(numbers) + len(report.problems)
+    left_out = len(report.missing_predictions) + len(report.missing_ground_truth)
+    note = [f"{len(report.problems)} rejected, see stderr"] if report.problems else []
+    note += [f"{left_out} files without a partner left out"] if left_out else []
+    print(f"images: {len(numbers)}" + (f" of {n_pairs + left_out} ({'; '.join(note)})" if note else ""))
+    if numbers:
+        for s in SIGMAS:
+            vals = np.array([scores[s][n] for n in numbers])
+            tag = " (the benchmark's)" if s == 0.1 else ""
+            print(f"sigma {s:g}{tag}: mean CRDA: {vals.mean():.4f}  median CRDA: {np.median(vals):.4f}")
+    return 2 if report.problems or not numbers else 0
 
 
 def main(argv=None) -> int:
     """Command line: ``predict IMAGES_DIR OUT_DIR`` and ``score PRED_DIR GT_DIR``.
 
-    Returns the exit status: 0 on success, 2 on a bad folder or file (with a
-    message on stderr naming it).
+    Every problem with an input file gets a line ``error: ...`` on stderr
+    naming the file and the reason; the other images go on.
+
+    Returns
+    -------
+    status : int
+        0 when all is well; 2 when some input was refused (a missing or
+        empty folder, an unusable image or file, predictions and ground
+        truth that do not pair one to one, an output folder holding other
+        files); 1 on an internal error (with its traceback on stderr).
     """
-    parser = argparse.ArgumentParser(prog="python -m rowlib.study.crbd", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m rowlib.study.crbd", description=__doc__.split("\n\n")[0],
+        epilog="exit status: 0 all well, 2 some input refused (named on stderr), 1 internal error",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("predict", help="fit the rows of every image; write crop_row_NNN.txt files")
+    p = sub.add_parser("predict", help="fit the rows of every image; write crop_row_NNN.txt files",
+                       description="Fit the rows of every CRBD image (320x240 colour) of IMAGES_DIR and write "
+                       "OUT_DIR/crop_row_NNN.txt in TMGEM's format (240 lines of three x coordinates). An image "
+                       "that cannot be used is named on stderr and gets no result (an earlier result of it is "
+                       "deleted); the others go on, and the exit status is then 2.")
     p.add_argument("images_dir", help="folder of crop_row_NNN.JPG images")
-    p.add_argument("out_dir", help="folder for the results (created if missing)")
+    p.add_argument("out_dir", help="folder for the results (created if missing); it may hold only results of "
+                   "these images, e.g. from an earlier run")
+    p.add_argument("--overwrite", action="store_true",
+                   help="accept an out_dir holding other files: after the run, delete the results "
+                   "(crop_row_NNN.txt/.tmg) of images not in images_dir; other files are left alone")
     p.set_defaults(func=_cmd_predict)
-    s = sub.add_parser("score", help="print the mean and median CRDA of a folder of results")
+    s = sub.add_parser("score", help="print the mean and median CRDA of a folder of results",
+                       description="Score every crop_row_NNN.txt (or .tmg) of PRED_DIR against "
+                       "GT_DIR/crop_row_NNN.crp with CRBD's CRDA, at the benchmark's sigma = 0.1 and at 0.3. "
+                       "Predictions and ground truth must pair one to one. A file that cannot be used is named "
+                       "on stderr and left out; the exit status is then 2.")
     s.add_argument("pred_dir", help="folder of crop_row_NNN.txt (or .tmg) results")
     s.add_argument("gt_dir", help="folder of crop_row_NNN.crp ground truth")
     s.add_argument("-v", "--verbose", action="store_true", help="also print each image's CRDA")
+    s.add_argument("--allow-missing", action="store_true",
+                   help="when some files have no partner, score the pairs that exist (the missing files are "
+                   "still listed on stderr, the exit status stays 0)")
     s.set_defaults(func=_cmd_score)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
     except (CrbdError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        _warn(str(exc))
         return 2
+    except Exception:  # a bug, not a bad input: say so, with the traceback
+        import traceback
+
+        traceback.print_exc()
+        print("internal error (a bug in rowlib.study.crbd, not a problem with the input)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
