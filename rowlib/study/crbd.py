@@ -376,7 +376,7 @@ def check_ground_truth(gt: GroundTruth, *, path=None, horizon_margin_px: float =
             f"ground truth {name} looks cut: read as image rows {gt.v0}..{gt.v0 + len(gt.c_px) - 1}, its row "
             f"spacing ({gt.d_px[0]:.1f} px at the top, {gt.d_px[-1]:.1f} px at the bottom) would reach zero at "
             f"image row {v_h:.0f}, more than horizon_margin_px={horizon_margin_px:g} below the image's top: "
-            f"a file that lost its last lines (CRBD's files end on the bottom row v={gt.v0 + len(gt.c_px) - 1})"
+            "the file seems to have lost its last lines (a .crp file must end on the image's bottom row)"
         )
     return gt
 
@@ -1097,7 +1097,10 @@ def _cmd_predict(args) -> int:
 def _cmd_score(args) -> int:
     report = score_files(args.pred_dir, args.gt_dir, allow_missing=args.allow_missing)
     for msg in _missing_lines(report):
-        _warn(msg) if not args.allow_missing else print(f"warning: {msg}", file=sys.stderr)
+        if args.allow_missing:
+            print(f"warning: {msg}", file=sys.stderr)
+        else:
+            _warn(msg)
     for msg in report.problems:
         _warn(msg)
     if report.missing and not args.allow_missing:
