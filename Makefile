@@ -11,7 +11,7 @@ NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
 
 .DEFAULT_GOAL := help
-.PHONY: help env plants figures test check whatif bench clean
+.PHONY: help env plants samples figures test check whatif bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-zA-Z_-]*:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 12
@@ -28,6 +28,9 @@ $(STAMP): environment.txt pyproject.toml
 
 plants: $(STAMP)  ## regenerate the procedural plant and weed sprites in data/plants/
 	$(PY) -m rowlib.twin.sprites data/plants
+
+samples: $(STAMP)  ## regenerate the sample frames of data/samples/ (the README's quick start)
+	$(PY) -m rowlib.twin.samples data/samples
 
 figures: $(EXECUTED)  ## execute every notebook: results/notebooks, results/tables, results/figures
 
@@ -49,7 +52,7 @@ check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper:
 
 whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the paper leaves open, results/tables/beyond_*.csv
 	@mkdir -p results/notebooks
-	$(PAPERMILL) -p per_offset 12 -p step_m 0.02 -p n_frames 40 -p tables_dir results/tables \
+	$(PAPERMILL) -p per_offset 12 -p step_m 0.02 -p n_frames 40 -p cases_per_set 0 -p tables_dir results/tables \
 		notebooks/09_open_choices.ipynb results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb \
 		&& mv results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb results/notebooks/09_open_choices_whatif.ipynb
 

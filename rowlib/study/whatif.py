@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
-from .._validate import check_below, check_positive
+from .._validate import check_below, check_int, check_positive
 from ..camera import PAPER_DIST, Camera
 from ..twin.field import WEED_DIAMETER_M, TwinConfig, check_weed_diameter
 from .sweeps import SERIES, Sweep
@@ -97,6 +97,13 @@ class WhatIf:
             raise ValueError(f"what-if {self.table!r} must hold at least one case")
         if self.extra is not None and self.extra not in EXTRAS:
             raise ValueError(f"extra must be one of {sorted(EXTRAS)}, got extra={self.extra!r}")
+
+    def first(self, n_cases: int) -> "WhatIf":
+        """This what-if with its first ``n_cases`` cases only (all of them for 0)."""
+        n_cases = check_int(n_cases, "n_cases", 0)
+        if n_cases == 0:
+            return self
+        return dataclasses.replace(self, cases=dict(list(self.cases.items())[:n_cases]))
 
 
 def case_options(case: Case) -> dict:
