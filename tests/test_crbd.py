@@ -1,7 +1,9 @@
 """Tests of rowlib.study.crbd: CRBD files, the CRDA score and the command line.
 
 The benchmark itself is never part of the repository: the tests that need it
-read it from ``../shared/crbd-train`` next to the repo and skip when absent.
+read it where :func:`rowlib.study.crbd.resolve_crbd_dir` finds it (the
+environment variable ``ROWLIB_CRBD``, else ``../shared/crbd-train`` next to the
+repo) and skip when absent, saying how to point at it.
 """
 
 import shutil
@@ -14,10 +16,42 @@ import pytest
 from rowlib.study import crbd
 from rowlib.study.crbd import GroundTruth, crda
 
-CRBD = crbd.DEFAULT_CRBD_DIR
-needs_crbd = pytest.mark.skipif(
-    not (CRBD / "Images").is_dir(), reason=f"CRBD tuning split not found at {CRBD} (not bundled with rowlib)"
-)
+CRBD = crbd.available()
+needs_crbd = pytest.mark.skipif(CRBD is None, reason=f"needs the CRBD tuning split: {crbd.missing_reason()}")
+
+
+# --- where the benchmark is -------------------------------------------------
+
+
+def fake_crbd(folder):
+    (folder / "Images").mkdir(parents=True)
+    return folder
+
+
+def test_crbd_dir_comes_from_the_argument_then_the_environment_then_the_default(tmp_path, monkeypatch):
+    given, from_env = fake_crbd(tmp_path / "given"), fake_crbd(tmp_path / "env")
+    monkeypatch.setenv(crbd.CRBD_ENV, str(from_env))
+    assert crbd.resolve_crbd_dir(given) == given
+    assert crbd.resolve_crbd_dir() == from_env and crbd.resolve_crbd_dir("") == from_env
+    monkeypatch.setattr(crbd, "DEFAULT_CRBD_DIR", fake_crbd(tmp_path / "default"))
+    monkeypatch.setenv(crbd.CRBD_ENV, "")   # empty: as if unset
+    assert crbd.resolve_crbd_dir() == tmp_path / "default"
+    monkeypatch.delenv(crbd.CRBD_ENV)
+    assert crbd.available() == tmp_path / "default" and crbd.missing_reason() is None
+
+
+def test_a_missing_benchmark_says_where_it_looked_and_how_to_point_at_it(tmp_path, monkeypatch):
+    monkeypatch.setenv(crbd.CRBD_ENV, str(tmp_path / "nowhere"))
+    assert crbd.available() is None
+    reason = crbd.missing_reason()
+    assert str(tmp_path / "nowhere") in reason and "environment variable ROWLIB_CRBD" in reason
+    assert "crbd_dir parameter" in reason and "ROWLIB_CRBD=DIR" in reason
+    with pytest.raises(crbd.CrbdError, match="crbd_dir must hold an Images/ folder"):
+        crbd.resolve_crbd_dir()
+    # the argument wins over a good environment variable, even when it is wrong
+    monkeypatch.setenv(crbd.CRBD_ENV, str(fake_crbd(tmp_path / "good")))
+    assert crbd.available(tmp_path / "empty") is None
+    assert "(from crbd_dir)" in crbd.missing_reason(tmp_path / "empty")
 
 
 def gt_const(c=0.0, d=50.0, v0=0, h=240):

@@ -15,7 +15,7 @@ import pytest
 import rowlib.camera
 import rowlib.twin
 import rowlib.study.sweeps as ex
-from rowlib.study.crbd import DEFAULT_CRBD_DIR
+from rowlib.study import crbd
 from rowlib import Camera, Crop
 from rowlib.twin import FieldTwin
 from rowlib.study.profiles import folded_profile, profile_shape, profile_summary, row_profiles
@@ -62,8 +62,7 @@ def test_profile_shape_tells_a_sharp_band_from_a_spread_crop():
         profile_shape(np.ones(5))
 
 
-@pytest.mark.skipif(not (DEFAULT_CRBD_DIR / "Images").is_dir(),
-                    reason=f"CRBD tuning split not found at {DEFAULT_CRBD_DIR} (not bundled with rowlib)")
+@pytest.mark.skipif(crbd.available() is None, reason=f"needs the CRBD tuning split: {crbd.missing_reason()}")
 def test_row_profiles_of_real_and_twin_rows():
     profiles = row_profiles(n_frames=2, n_bins=50)
     assert set(profiles) == {("CRBD", "ExG above local mean"), ("CRBD", "ExG Otsu"), ("twin maize", "segmented"),

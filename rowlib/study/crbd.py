@@ -19,8 +19,10 @@ predictions and ground truth that do not pair one to one, or an output folder
 that holds other results is named on stderr, and the exit status is 2 (0 when
 all is well, 1 on an internal error).
 
-The project never bundles CRBD: every function takes the folder as an argument
-(default :data:`DEFAULT_CRBD_DIR`, ``../shared/crbd-train`` next to the repo).
+The project never bundles CRBD: every function takes the folder as an argument;
+without one, :func:`resolve_crbd_dir` reads the environment variable
+``ROWLIB_CRBD``, else :data:`DEFAULT_CRBD_DIR` (``../shared/crbd-train`` next to
+the repo), and :func:`available` says whether the benchmark is there.
 
 File formats (from the benchmark's README)
 ------------------------------------------
@@ -43,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 from dataclasses import dataclass
@@ -88,6 +91,9 @@ __all__ = [
     "score_files",
     "score_folder",
     "resolve_crbd_dir",
+    "available",
+    "missing_reason",
+    "CRBD_ENV",
     "plant_fraction",
     "evaluate",
     "anomaly_confidences",
@@ -884,21 +890,75 @@ def score_folder(pred_dir, gt_dir, *, sigma: float = 0.1, suffixes=(".txt", ".tm
     return report.crda[sigma]
 
 
+#: Environment variable naming the CRBD folder, used when no ``crbd_dir`` is given.
+CRBD_ENV = "ROWLIB_CRBD"
+
+
+def _crbd_candidate(crbd_dir=None) -> tuple[Path, str]:
+    """The folder to try and where it came from: the argument, then
+    :data:`CRBD_ENV`, then :data:`DEFAULT_CRBD_DIR` (relative paths from the
+    repo root)."""
+    if crbd_dir not in (None, ""):
+        path, source = Path(crbd_dir), "crbd_dir"
+    elif os.environ.get(CRBD_ENV, ""):
+        path, source = Path(os.environ[CRBD_ENV]), f"the environment variable {CRBD_ENV}"
+    else:
+        path, source = DEFAULT_CRBD_DIR, "the default"
+    path = path.expanduser()
+    return (path if path.is_absolute() else REPO_ROOT / path), source
+
+
+def missing_reason(crbd_dir=None) -> str | None:
+    """Why the CRBD folder cannot be used, and how to point at it; None when it can.
+
+    Parameters
+    ----------
+    crbd_dir : str or Path, optional
+        As for :func:`resolve_crbd_dir`.
+
+    Returns
+    -------
+    reason : str or None
+        Two sentences: the folder tried and where it came from, and the
+        three ways to give the benchmark: the ``crbd_dir`` argument (notebook
+        parameter), the environment variable ``ROWLIB_CRBD``, or the default
+        folder ``../shared/crbd-train`` beside the repo.
+    """
+    path, source = _crbd_candidate(crbd_dir)
+    if (path / "Images").is_dir():
+        return None
+    return (f"crbd_dir must hold an Images/ folder (the CRBD split), got crbd_dir={str(path)!r} (from {source}). "
+            f"rowlib does not bundle the benchmark: give its folder as the crbd_dir parameter "
+            f"(papermill -p crbd_dir DIR), set {CRBD_ENV}=DIR, or place it at ../shared/crbd-train beside the repo")
+
+
+def available(crbd_dir=None) -> Path | None:
+    """The CRBD folder if it can be used, else None (:func:`missing_reason` says why).
+
+    Examples
+    --------
+    >>> available("/nonexistent") is None
+    True
+    """
+    return None if missing_reason(crbd_dir) is not None else _crbd_candidate(crbd_dir)[0]
+
+
 def resolve_crbd_dir(crbd_dir=None) -> Path:
-    """The CRBD folder: ``crbd_dir`` if given (relative paths from the repo
-    root), else :data:`DEFAULT_CRBD_DIR`.
+    """The CRBD folder: ``crbd_dir`` if given, else the environment variable
+    ``ROWLIB_CRBD`` if set and not empty, else :data:`DEFAULT_CRBD_DIR`
+    (``../shared/crbd-train`` beside the repo). Relative paths are from the
+    repo root.
 
     Raises
     ------
     CrbdError
-        If the folder has no ``Images`` subfolder.
+        If the folder has no ``Images`` subfolder; the message says how to
+        point at the benchmark (:func:`missing_reason`).
     """
-    path = DEFAULT_CRBD_DIR if crbd_dir in (None, "") else Path(crbd_dir)
-    if not path.is_absolute():
-        path = REPO_ROOT / path
-    if not (path / "Images").is_dir():
-        raise CrbdError(f"crbd_dir must hold an Images/ folder (the CRBD split), got crbd_dir={str(path)!r}")
-    return path
+    reason = missing_reason(crbd_dir)
+    if reason is not None:
+        raise CrbdError(reason)
+    return _crbd_candidate(crbd_dir)[0]
 
 
 def plant_fraction(rgb) -> float:
