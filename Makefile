@@ -6,6 +6,10 @@ VENV       := .venv
 PY         := $(VENV)/bin/python
 STAMP      := $(VENV)/.installed
 PAPERMILL  := $(PY) -m papermill --kernel python3 --cwd $(CURDIR) --log-output --no-progress-bar
+# run a command and append its row to results/runs.csv (target, commit, dirty, started_utc, wall_s, max_rss_mb, exit_status)
+RUNLOG     := $(PY) -m rowlib.study.report run
+# "n" under make -n, where a $(MAKE) line still runs: no row is logged for a dry run
+DRYRUN      = $(findstring n,$(firstword -$(MAKEFLAGS)))
 
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
@@ -32,14 +36,19 @@ plants: $(STAMP)  ## regenerate the procedural plant and weed sprites in data/pl
 samples: $(STAMP)  ## regenerate the sample frames of data/samples/ (the README's quick start)
 	$(PY) -m rowlib.twin.samples data/samples
 
-figures: $(EXECUTED)  ## execute every notebook: results/notebooks, results/tables, results/figures
+figures: $(STAMP)  ## execute every notebook, then write results/README.md; one row per run in results/runs.csv
+	@$(if $(DRYRUN),,$(RUNLOG) figures -- )$(MAKE) --no-print-directory results/README.md
+
+# the map of the results and where the reproduction stands, after every notebook has run (no run facts in it)
+results/README.md: $(EXECUTED) rowlib/study/report.py $(wildcard results/*/*.csv)
+	$(PY) -m rowlib.study.report readme
 
 # per-notebook papermill parameters (the threshold explorer needs a live front end)
 PARAMS_01_segmentation := -p interactive False
 
 results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py rowlib/*/*.py)
 	@mkdir -p results/notebooks
-	$(PAPERMILL) $(PARAMS_$*) $< $@.tmp.ipynb && mv $@.tmp.ipynb $@
+	$(RUNLOG) $@ -- $(PAPERMILL) $(PARAMS_$*) $< $@.tmp.ipynb && mv $@.tmp.ipynb $@
 
 test: $(STAMP)  ## run the unit tests
 	$(PY) -m pytest -q
@@ -52,7 +61,7 @@ check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper:
 
 whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the paper leaves open, results/tables/beyond_*.csv
 	@mkdir -p results/notebooks
-	$(PAPERMILL) -p per_offset 12 -p step_m 0.02 -p n_frames 40 -p cases_per_set 0 -p tables_dir results/tables \
+	$(RUNLOG) whatif -- $(PAPERMILL) -p per_offset 12 -p step_m 0.02 -p n_frames 40 -p cases_per_set 0 -p tables_dir results/tables \
 		notebooks/09_open_choices.ipynb results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb \
 		&& mv results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb results/notebooks/09_open_choices_whatif.ipynb
 
