@@ -46,7 +46,7 @@ from .._io import atomic_write
 from .check import COUNTED_TABLES, PASS_FRACTION, TABLE_SPECS, evaluate_claims
 from .results import REPO_ROOT, RESULTS_DIR
 
-__all__ = ["DESCRIPTIONS", "NOT_COMMITTED", "FIXED", "CLAIM_TEXT", "RUN_COLUMNS", "describe", "results_files",
+__all__ = ["DESCRIPTIONS", "MIRRORS", "NOT_COMMITTED", "FIXED", "CLAIM_TEXT", "RUN_COLUMNS", "describe", "results_files",
            "file_map", "standing", "render_readme", "write_readme", "git_state", "append_run", "run_logged", "main"]
 
 #: Descriptions of the results, (glob relative to results/, writer, what it holds); the first match wins.
@@ -82,19 +82,19 @@ DESCRIPTIONS = [
     ("tables/table09_timing_long.csv", "07_timing", "Table 9's timings, one row per size, method and implementation"),
     ("tables/table09_timing.csv", "07_timing", "Table 9: time per frame in the paper's layout"),
     ("tables/table09_speedup.csv", "07_timing", "Table 9: the fast path's speed-up over the reference"),
-    # tables/ -- make whatif (rowlib.study.sensitivity)
-    ("tables/beyond_yaw_pivot.csv", "make whatif", "the reduced check with the rows yawing about five points"),
-    ("tables/beyond_yaw_range.csv", "make whatif", "the reduced check with smaller yaws of the rows"),
-    ("tables/beyond_hist_window.csv", "make whatif", "the reduced check with farther bird's-eye windows"),
-    ("tables/beyond_hist_peak.csv", "make whatif", "the reduced check with the histograms read at their maximum"),
-    ("tables/beyond_lens.csv", "make whatif", "the reduced check with an ideal and a stronger lens"),
-    ("tables/beyond_template_width.csv", "make whatif", "the reduced check with narrower templates"),
-    ("tables/beyond_combined.csv", "make whatif", "the reduced check with the closest choices joined"),
-    ("tables/beyond_plant_noise.csv", "make whatif", "each method's scatter with the plants' own noise switched off"),
-    ("tables/beyond_plant_noise_check.csv", "make whatif", "the reduced check on twins with quieter plants"),
-    ("tables/beyond_weed_size.csv", "make whatif", "the reduced check with smaller and larger weeds"),
-    ("tables/beyond_plant_size.csv", "make whatif", "the reduced check with smaller and larger plants"),
-    ("tables/beyond_error_tail.csv", "make whatif", "maize, 60 % missing plants: the tail of large errors"),
+    # tables/ -- make whatif: notebook 09 at the check's size (per_offset 12, step 0.02 m, every case)
+    ("tables/beyond_yaw_pivot.csv", "make whatif (09_open_choices)", "the reduced check with the rows yawing about five points"),
+    ("tables/beyond_yaw_range.csv", "make whatif (09_open_choices)", "the reduced check with smaller yaws of the rows"),
+    ("tables/beyond_hist_window.csv", "make whatif (09_open_choices)", "the reduced check with farther bird's-eye windows"),
+    ("tables/beyond_hist_peak.csv", "make whatif (09_open_choices)", "the reduced check with the histograms read at their maximum"),
+    ("tables/beyond_lens.csv", "make whatif (09_open_choices)", "the reduced check with an ideal and a stronger lens"),
+    ("tables/beyond_template_width.csv", "make whatif (09_open_choices)", "the reduced check with narrower templates"),
+    ("tables/beyond_combined.csv", "make whatif (09_open_choices)", "the reduced check with the closest choices joined"),
+    ("tables/beyond_plant_noise.csv", "make whatif (09_open_choices)", "each method's scatter with the plants' own noise switched off"),
+    ("tables/beyond_plant_noise_check.csv", "make whatif (09_open_choices)", "the reduced check on twins with quieter plants"),
+    ("tables/beyond_weed_size.csv", "make whatif (09_open_choices)", "the reduced check with smaller and larger weeds"),
+    ("tables/beyond_plant_size.csv", "make whatif (09_open_choices)", "the reduced check with smaller and larger plants"),
+    ("tables/beyond_error_tail.csv", "make whatif (09_open_choices)", "maize, 60 % missing plants: the tail of large errors"),
     ("tables/beyond_pattern_confidence.csv", "make whatif",
      "the pattern confidence against the most a mask could give"),
     # figures/
@@ -117,6 +117,7 @@ DESCRIPTIONS = [
     ("figures/fig29_time_per_frame.png", "07_timing", "Fig. 29: time per frame"),
     ("figures/fig30_flop_per_frame.png", "07_timing", "Fig. 30: operations per frame"),
     # notebooks/
+    ("notebooks/09_open_choices_whatif.ipynb", "make whatif", "notebook 09 executed at the check's size"),
     ("notebooks/*.ipynb", "make figures", "the notebook of the same name, executed (papermill), with its outputs"),
     # 08_real_images/
     ("08_real_images/crda_per_image.csv", "08_real_images",
@@ -134,6 +135,9 @@ DESCRIPTIONS = [
     ("08_real_images/fig3_anomaly_confidence.png", "08_real_images", "the confidence of the anomalous cases"),
     ("08_real_images/fig4_row_profiles.png", "08_real_images", "folded cross-row profiles, real and twin"),
 ]
+
+#: Folders whose tables are smaller runs of those of another: folder -> (writer, folder of the full tables).
+MIRRORS = {"09_open_choices/": ("09_open_choices", "tables/")}
 
 #: Outputs that show CRBD photographs: never committed (.gitignore), always listed.
 NOT_COMMITTED = [
@@ -160,6 +164,7 @@ FOLDERS = {
     "figures/": "every figure as PNG, numbered after the paper's",
     "notebooks/": "the executed notebooks",
     "08_real_images/": "notebook 08's tables and figures on the CRBD benchmark (its out_dir)",
+    "09_open_choices/": "notebook 09's what-if tables at its own small size (its tables_dir; make figures)",
 }
 
 #: The paper's claims (:func:`rowlib.study.check.evaluate_claims`), in words.
@@ -185,6 +190,11 @@ def describe(relpath: str) -> tuple[str, str]:
     for pattern, writer, text in DESCRIPTIONS:
         if fnmatch.fnmatchcase(relpath, pattern):
             return writer, text
+    for folder, (writer, full) in MIRRORS.items():
+        if relpath.startswith(folder) and "/" not in relpath[len(folder):]:
+            text = describe(full + relpath[len(folder):])[1]
+            if text != "(no description)":
+                return writer, f"{text}; a few cases at a small size (make whatif writes {full}{relpath[len(folder):]})"
     folder = relpath.split("/", 1)[0]
     if "/" in relpath and (REPO_ROOT / "notebooks" / f"{folder}.ipynb").is_file():
         return folder, "(no description)"
