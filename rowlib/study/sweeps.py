@@ -17,7 +17,7 @@ and sprites, so a re-run recomputes only what changed.
 
 The conditions follow the paper: weed cover 5, 20, 40, 60 % with 5 % missing
 plants, and missing plants 5, 40, 60 % whose 5 % set is the 20 %-weed set.
-The twin's crop plants are flat by default (``Sweep.plants``, see
+The twin's crop plants are flat by default (``Sweep.twin.plants``, see
 :mod:`rowlib.twin`), and the pattern templates are then the ground band that
 the rows cover at least half of the time (:meth:`FieldTwin.row_width_m`).
 """
