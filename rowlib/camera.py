@@ -25,7 +25,7 @@ import numpy as np
 
 from ._validate import check_finite, check_positive, check_size
 
-__all__ = ["Camera", "PAPER_DIST"]
+__all__ = ["Camera", "PAPER_DIST", "FOV_RANGE_DEG"]
 
 #: Barrel distortion of :meth:`Camera.paper` (k1, k2, p1, p2, k3), OpenCV order.
 #: A C-mount 6 mm lens that covers 45 x 60 degrees is a wide lens for its
@@ -38,6 +38,10 @@ __all__ = ["Camera", "PAPER_DIST"]
 #: correction is about (section 2.2); a user passes their own calibration with
 #: :meth:`Camera.from_opencv`.
 PAPER_DIST = (-0.25, 0.05, 0.0, 0.0, 0.0)
+
+#: Field of view a camera may have on either axis, degrees: below 5 a "camera"
+#: is a telescope, above 170 no pinhole model with a polynomial lens holds.
+FOV_RANGE_DEG = (5.0, 170.0)
 
 # OpenCV's undistortPoints runs 5 iterations by default, which leaves errors of
 # several hundredths of a pixel in the corners of a strongly distorted lens.
@@ -55,12 +59,17 @@ class Camera:
     tilt_deg : float
         Angle of the optical axis below the horizontal, in (0, 90).
     fov_deg : (float, float)
-        Field of view (vertical, horizontal) in degrees, each in (0, 180).
+        Field of view (vertical, horizontal) in degrees, each in [5, 170]
+        (:data:`FOV_RANGE_DEG`).
         Focal lengths are ``fx = (W/2) / tan(fov_h/2)``, ``fy = (H/2) / tan(fov_v/2)``.
     size : (int, int)
         Image size (H, W) in pixels.
     dist : (float, float, float, float, float)
-        Lens distortion (k1, k2, p1, p2, k3) in OpenCV's model and order.
+        Lens distortion (k1, k2, p1, p2, k3) in OpenCV's model and order. Its
+        radial part ``r_d = r (1 + k1 r^2 + k2 r^4 + k3 r^6)`` (normalised
+        radii) must increase from the image centre until it reaches the
+        farthest image corner: a lens whose map turns back folds the image
+        onto itself, and no ray can be found for the pixels beyond the fold.
     intrinsics : (float, float, float, float), optional
         (fx, fy, cx, cy) in pixels, overriding the values derived from
         ``fov_deg``; set by :meth:`from_opencv`.
@@ -69,7 +78,8 @@ class Camera:
     ------
     ValueError
         For a tilt outside (0, 90), non-positive height or size, a field of
-        view outside (0, 180), a malformed ``dist`` or non-finite numbers.
+        view outside [5, 170] degrees, a malformed ``dist``, a lens distortion
+        that folds the image back, or non-finite numbers.
 
     Examples
     --------
@@ -101,8 +111,9 @@ class Camera:
         fov = []
         for value, label in ((fov_v, "fov_deg[0] (vertical)"), (fov_h, "fov_deg[1] (horizontal)")):
             value = check_finite(value, label)
-            if not 0.0 < value < 180.0:
-                raise ValueError(f"{label} must be in (0, 180), got {value!r}")
+            lo, hi = FOV_RANGE_DEG
+            if not lo <= value <= hi:
+                raise ValueError(f"{label} must be in [{lo:g}, {hi:g}] degrees, got {value!r}")
             fov.append(value)
         set_(self, "fov_deg", tuple(fov))
         set_(self, "size", check_size(self.size, "size"))
@@ -123,6 +134,39 @@ class Camera:
             if fx <= 0 or fy <= 0:
                 raise ValueError(f"focal lengths must be > 0, got intrinsics={self.intrinsics!r}")
             set_(self, "intrinsics", (fx, fy, cx, cy))
+            # calibrated focal lengths: the field of view they give must be possible too
+            for f, n, label in ((fy, self.size[0], "vertical"), (fx, self.size[1], "horizontal")):
+                fov = math.degrees(2 * math.atan(n / 2 / f))
+                if not FOV_RANGE_DEG[0] <= fov <= FOV_RANGE_DEG[1]:
+                    raise ValueError(f"intrinsics give a {label} field of view of {fov:.3g} degrees, outside "
+                                     f"[{FOV_RANGE_DEG[0]:g}, {FOV_RANGE_DEG[1]:g}]: intrinsics={self.intrinsics!r}")
+        self._check_no_fold()
+
+    def _check_no_fold(self):
+        """Raise unless the radial distortion increases out to the farthest image corner."""
+        k1, k2, _, _, k3 = self.dist
+        if k1 == k2 == k3 == 0.0:
+            return
+        h, w = self.size
+        # normalised (distorted) radius of the farthest corner pixel of the captured image
+        du = max(abs(0 - self.cx), abs(w - 1 - self.cx)) / self.fx
+        dv = max(abs(0 - self.cy), abs(h - 1 - self.cy)) / self.fy
+        rd_corner = math.hypot(du, dv)
+        # d r_d / d r = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 with s = r^2: its first positive root
+        roots = np.roots([7 * k3, 5 * k2, 3 * k1, 1.0])
+        s = roots.real[(np.abs(roots.imag) < 1e-12) & (roots.real > 0)]
+        if s.size == 0:
+            return  # r_d increases for every radius
+        s0 = float(s.min())
+        rd_max = math.sqrt(s0) * (1 + k1 * s0 + k2 * s0**2 + k3 * s0**3)
+        if rd_max <= rd_corner:
+            raise ValueError(
+                f"dist=(k1={k1:g}, k2={k2:g}, k3={k3:g}) folds the image back: the radial distortion "
+                f"r_d = r (1 + k1 r^2 + k2 r^4 + k3 r^6) stops increasing at r = {math.sqrt(s0):.3f} "
+                f"(r_d = {rd_max:.3f}), before it reaches the farthest image corner (normalised radius "
+                f"{rd_corner:.3f}); check the calibration's coefficients, or that they belong to this "
+                f"image size and field of view"
+            )
 
     # ------------------------------------------------------------------ factories
     @classmethod

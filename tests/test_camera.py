@@ -156,6 +156,8 @@ def test_ground_homography_maps_ground_grid():
         (dict(height_m=float("nan"), tilt_deg=45.0), "height_m"),
         (dict(height_m=1.1, tilt_deg=45.0, fov_deg=(0.0, 60.0)), "fov_deg"),
         (dict(height_m=1.1, tilt_deg=45.0, fov_deg=(45.0, 180.0)), "fov_deg"),
+        (dict(height_m=1.1, tilt_deg=45.0, fov_deg=(4.9, 60.0)), r"fov_deg\[0\] \(vertical\) must be in \[5, 170\]"),
+        (dict(height_m=1.1, tilt_deg=45.0, fov_deg=(45.0, 170.5)), r"fov_deg\[1\] \(horizontal\) must be in \[5, 170\]"),
         (dict(height_m=1.1, tilt_deg=45.0, size=(0, 320)), "size"),
         (dict(height_m=1.1, tilt_deg=45.0, size=(240,)), "size"),
         (dict(height_m=1.1, tilt_deg=45.0, dist=(0.1, 0.0)), "dist"),
@@ -170,3 +172,51 @@ def test_bad_camera_raises_naming_the_field(kwargs, match):
 def test_camera_is_frozen(cam):
     with pytest.raises(AttributeError):
         cam.height_m = 2.0
+
+
+def test_field_of_view_limits_are_inclusive():
+    assert Camera(1.1, 45.0, (5.0, 170.0)).fov_deg == (5.0, 170.0)
+
+
+def test_calibrated_focal_length_of_an_impossible_field_of_view_is_refused():
+    K = np.array([[2.0, 0.0, 159.5], [0.0, 289.7, 119.5], [0.0, 0.0, 1.0]])  # fx = 2 px: 175 deg across
+    with pytest.raises(ValueError, match="horizontal"):
+        Camera.from_opencv(K, np.zeros(5), (240, 320), 1.1, 45.0)
+    with pytest.raises(ValueError, match="intrinsics give a horizontal field of view"):
+        Camera(1.1, 45.0, intrinsics=(2.0, 289.7, 159.5, 119.5))
+
+
+def _radial(r, k1, k2, k3=0.0):
+    return r * (1 + k1 * r**2 + k2 * r**4 + k3 * r**6)
+
+
+@pytest.mark.parametrize("dist", [(-0.5, 0.1, 0, 0, 0), (-0.5, 0, 0, 0, 0), (-0.3, 0.0, 0, 0, -0.2)])
+def test_lens_that_folds_before_the_corners_is_refused(cam, dist):
+    # these radial maps turn back before the corner of the paper's image: check that by hand
+    r = np.linspace(0, 2, 20001)
+    rd = _radial(r, dist[0], dist[1], dist[4])
+    corner = math.hypot(159.5 / cam.fx, 119.5 / cam.fy)
+    turn = np.argmax(np.diff(rd) <= 0)
+    assert turn > 0 and rd[turn] < corner
+    with pytest.raises(ValueError, match=r"k1=-0.*k2=.*k3=.*\) folds the image back"):
+        cam.with_distortion(dist)
+
+
+def test_lens_that_folds_only_beyond_the_corners_is_kept(cam):
+    # k1 = -0.3: r_d stops increasing at r = 1.054 (r_d = 0.703), just inside the corner radius 0.708 of
+    # the paper's 240 x 320 image: refused there, but a narrower view (its corner nearer the centre) is fine
+    dist = (-0.3, 0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="folds"):
+        cam.with_distortion(dist)
+    narrow = Camera(1.1, 45.0, (40.0, 55.0), (240, 320), dist)
+    assert math.hypot(159.5 / narrow.fx, 119.5 / narrow.fy) < _radial(1 / math.sqrt(0.9), -0.3, 0.0)
+    # every corner pixel has a ray that projects back onto it
+    u, v = np.array([0.0, 319.0, 0.0, 319.0]), np.array([0.0, 0.0, 239.0, 239.0])
+    X, Y = narrow.image_to_ground(u, v)
+    u2, v2 = narrow.ground_to_image(X, Y)
+    assert np.max(np.hypot(u2 - u, v2 - v)) < 0.01
+
+
+@pytest.mark.parametrize("dist", [PAPER_DIST, (0.3, 0.0, 0.0, 0.0, 0.0), (0.0,) * 5, (-0.25, 0.05, 0.01, -0.01, 0.0)])
+def test_usual_lenses_still_construct(cam, dist):
+    assert cam.with_distortion(dist).dist == tuple(float(d) for d in dist)
