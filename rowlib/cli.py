@@ -34,7 +34,7 @@ import numpy as np
 from .camera import Camera
 from .crop import Crop
 from .guidance import METHODS, Guidance
-from .results import atomic_write
+from ._io import atomic_write
 from .sources import MIN_SIZE_PX, BadInput, ImageFiles, open_inputs
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE"]
@@ -96,7 +96,7 @@ def _check_keys(data: dict, allowed, required, where: str):
         raise UsageError(f"{where}: missing key{'s' if len(missing) > 1 else ''} {', '.join(map(repr, missing))}")
 
 
-def load_camera(path) -> Camera:
+def load_camera(path, *, notes: list | None = None) -> Camera:
     """A :class:`~rowlib.Camera` from a JSON or TOML camera file.
 
     Two forms. From the field of view: ``height_m``, ``tilt_deg``,
@@ -105,7 +105,9 @@ def load_camera(path) -> Camera:
     k3]`` (OpenCV's order; default: an ideal lens). From an OpenCV calibration
     (``cv2.calibrateCamera``): ``K`` (3x3), optionally ``dist``, ``image_size
     = [W, H]`` (OpenCV's imageSize order: width first), ``height_m`` and
-    ``tilt_deg``. Unknown keys are refused by name.
+    ``tilt_deg``. Unknown keys are refused by name. A principal point more
+    than a tenth of the image away from its centre adds a note to ``notes``
+    (a swapped ``image_size``?); one outside the image is refused.
 
     Raises
     ------
@@ -130,6 +132,11 @@ def load_camera(path) -> Camera:
                                  f"image_size={data['image_size']!r}; image_size is [W, H], width first, as "
                                  f"OpenCV's imageSize")
             camera = Camera.from_opencv(K, data.get("dist", (0.0,) * 5), (h, w), data["height_m"], data["tilt_deg"])
+            far = abs(K[0, 2] - (w - 1) / 2) > 0.1 * w or abs(K[1, 2] - (h - 1) / 2) > 0.1 * h
+            if far and notes is not None:
+                notes.append(f"{where}: the principal point ({K[0, 2]:g}, {K[1, 2]:g}) of K is far from the "
+                             f"centre of a {w} x {h} image; image_size is [W, H], width first, as OpenCV's "
+                             f"imageSize")
         else:
             _check_keys(data, _CAMERA_KEYS, _CAMERA_REQUIRED, where)
             camera = Camera(data["height_m"], data["tilt_deg"], tuple(data["fov_deg"]), tuple(data["size"]),
@@ -242,7 +249,7 @@ camera file (JSON or TOML), either from the field of view:
   tilt_deg = 45.0           # optical axis below the horizontal
   fov_deg = [45.0, 60.0]    # [vertical, horizontal], degrees, each in [5, 170]
   size = [240, 320]         # [H, W] of the frames, pixels
-  dist = [-0.25, 0.05, 0.0, 0.0, 0.0]   # optional: k1, k2, p1, p2, k3 (OpenCV)
+  dist = [-0.25, 0.05, 0.0, 0.0, 0.0]   # k1, k2, p1, p2, k3 (OpenCV); default 0
 or from an OpenCV calibration (cv2.calibrateCamera):
   K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], dist = [...] (optional),
   image_size = [W, H] (OpenCV's order), height_m, tilt_deg.
@@ -319,7 +326,8 @@ def _format_row(values) -> str:
 
 def _read_done(path: Path) -> dict[str, set[int]]:
     """(source -> frames) already in the CSV at ``path``; a partial last line is cut off."""
-    text = path.read_text(encoding="utf-8", newline="")
+    with open(path, encoding="utf-8", newline="") as f:
+        text = f.read()
     if text and not text.endswith("\n"):
         cut = text.rfind("\n") + 1
         with open(path, "r+b") as f:
@@ -438,14 +446,15 @@ def _view_extent(camera: Camera):
     v = np.concatenate([np.zeros(w), np.arange(h), np.full(w, h - 1), np.arange(h)]).astype(float)
     X, Y = camera.image_to_ground(u, v)
     ok = np.isfinite(X) & np.isfinite(Y)
-    y_near = float(Y[ok].min())
-    y_far = float(min(Y[ok].max(), 30.0 * camera.height_m))
+    # a margin beyond the border's ground: the points outside the image are dropped when drawing
+    y_near = 0.8 * float(Y[ok].min())
+    y_far = float(min(1.5 * Y[ok].max(), 30.0 * camera.height_m))
     corners = np.array([[[0.0, 0.0]], [[w - 1.0, 0.0]], [[0.0, h - 1.0]], [[w - 1.0, h - 1.0]]])
     xy = cv2.undistortPoints(corners, camera.K, camera.dist_coeffs).reshape(-1, 2)
-    return float(np.abs(X[ok]).max()), y_near, y_far, float(np.hypot(xy[:, 0], xy[:, 1]).max())
+    return 1.5 * float(np.abs(X[ok]).max()), y_near, y_far, float(np.hypot(xy[:, 0], xy[:, 1]).max())
 
 
-def row_polylines(camera: Camera, crop: Crop, offset_m: float, *, n_points: int = 80):
+def row_polylines(camera: Camera, crop: Crop, offset_m: float, *, n_points: int = 500):
     """The sowing lines ``X = offset_m + (k + 1/2) row_spacing_m`` in the captured image.
 
     Returns
@@ -530,7 +539,7 @@ def _measure(args) -> int:
     overlay_path = Path(args.overlay) if args.overlay else None
     notes = []
     if args.camera:
-        camera = load_camera(args.camera)
+        camera = load_camera(args.camera, notes=notes)
     else:
         camera = Camera.paper()
         _err("rowlib measure: note: no --camera given: using the paper's camera (1.1 m high, 45 deg tilt, field of "

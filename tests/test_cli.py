@@ -1,0 +1,572 @@
+"""rowlib measure: inputs, CSV, overlays, bad input, resume and interrupts (rowlib/cli.py, rowlib/sources.py).
+
+The command line runs in-process through ``rowlib.cli.main([...])`` (once in a
+subprocess as ``python -m rowlib``). Frames come from the twin, written as PNG,
+as a short MP4 and into a ROS 2 bag. Tests run as root, where ``chmod 000``
+does not stop reading: an unreadable file is simulated by a directory named
+like an image and by a monkeypatched ``Path.read_bytes`` that raises
+PermissionError.
+"""
+
+import csv
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from rowlib import Camera, Crop, Guidance
+from rowlib.cli import DEFAULT_MIN_CONFIDENCE, HEADER, main, row_polylines
+from rowlib.twin import FieldTwin
+
+REPO = Path(__file__).resolve().parents[1]
+# no yaw: a single frame's offset is then within a few cm of its truth
+OFFSETS = (0.05, -0.10, 0.15)
+
+
+@pytest.fixture(scope="module")
+def twin():
+    return FieldTwin(Camera.paper(), Crop.maize(), seed=1, vp_noise_deg=0.0)
+
+
+@pytest.fixture(scope="module")
+def frames(twin):
+    return [twin.render(o).rgb for o in OFFSETS]
+
+
+@pytest.fixture(scope="module")
+def tint(twin):
+    return twin.crop_tint()
+
+
+@pytest.fixture(scope="module")
+def guidance(tint):
+    return Guidance(Camera.paper(), Crop.maize(), method="pattern", lines=20, target_ab=tint)
+
+
+def tint_arg(tint):
+    return f"--tint={tint[0]},{tint[1]}"
+
+
+def write_png(path, rgb):
+    assert cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    return path
+
+
+def write_mp4(path, frames, fps=5.0):
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    assert writer.isOpened()
+    for rgb in frames:
+        writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    writer.release()
+    return path
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == HEADER
+    return [dict(zip(HEADER, r)) for r in rows[1:]]
+
+
+def run(args, capsys):
+    status = main(["measure", *map(str, args)])
+    out, err = capsys.readouterr()
+    return status, err
+
+
+def test_folder_of_images_gives_guidance_offsets_in_natural_order(tmp_path, frames, tint, guidance, capsys):
+    folder = tmp_path / "shots"
+    folder.mkdir()
+    names = ["img10.png", "img2.png", "img1.png"]        # natural order: img1, img2, img10
+    for name, rgb in zip(names, frames):
+        write_png(folder / name, rgb)
+    out = tmp_path / "out.csv"
+    status, err = run([folder, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"], capsys)
+    assert status == 0, err
+    rows = read_rows(out)
+    assert [Path(r["source"]).name for r in rows] == ["img1.png", "img2.png", "img10.png"]
+    truth = {"img10.png": OFFSETS[0], "img2.png": OFFSETS[1], "img1.png": OFFSETS[2]}
+    for r in rows:
+        rgb = frames[names.index(Path(r["source"]).name)]
+        m = guidance.measure(rgb)
+        assert r["frame"] == "0" and r["time_s"] == ""
+        assert float(r["offset_m"]) == pytest.approx(m.offset_m, abs=5e-5)
+        assert float(r["confidence"]) == pytest.approx(m.confidence, abs=5e-5)
+        assert r["accepted"] == ("true" if m.confidence >= DEFAULT_MIN_CONFIDENCE["pattern"] else "false")
+    first = next(r for r in rows if r["source"].endswith("img10.png"))
+    assert float(first["offset_m"]) == pytest.approx(truth["img10.png"], abs=0.03)
+
+
+def test_min_confidence_sets_accepted(tmp_path, frames, tint, guidance, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    conf = guidance.measure(frames[0]).confidence
+    for threshold, expected in ((conf - 0.01, "true"), (conf + 0.01, "false")):
+        out = tmp_path / f"{expected}.csv"
+        status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet",
+                           "--min-confidence", f"{threshold:.4f}"], capsys)
+        assert status == 0, err
+        assert read_rows(out)[0]["accepted"] == expected
+
+
+def test_python_m_rowlib_in_a_subprocess(tmp_path, frames):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "out.csv"
+    proc = subprocess.run([sys.executable, "-m", "rowlib", "measure", str(tmp_path / "a.png"), "--crop", "maize",
+                           "--out", str(out)], capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    assert "no --camera given: using the paper's camera" in proc.stderr
+    assert "1 frames measured" in proc.stderr and "Traceback" not in proc.stderr
+    assert len(read_rows(out)) == 1
+
+
+def test_cli_loads_no_pandas_or_study():
+    code = "import sys, rowlib.cli, rowlib.sources; print(' '.join(sorted(sys.modules)))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                            cwd=REPO).stdout.split()
+    assert "rowlib.cli" in loaded
+    assert not [m for m in loaded if m.startswith(("pandas", "rowlib.study", "rowlib.twin"))]
+
+
+def test_video_rows_times_and_mp4_overlay(tmp_path, frames, tint, capsys):
+    video = write_mp4(tmp_path / "clip.mp4", frames, fps=5.0)
+    out, overlay = tmp_path / "clip.csv", tmp_path / "clip_overlay.mp4"
+    status, err = run([video, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overlay", overlay],
+                      capsys)
+    assert status == 0, err
+    rows = read_rows(out)
+    assert [r["frame"] for r in rows] == ["0", "1", "2"]
+    assert [float(r["time_s"]) for r in rows] == pytest.approx([0.0, 0.2, 0.4])
+    # mp4v is lossy: the offsets stay near the truth, not equal to the PNG's
+    assert [float(r["offset_m"]) for r in rows] == pytest.approx(OFFSETS, abs=0.06)
+    cap = cv2.VideoCapture(str(overlay))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    assert n == 3 and (cap.get(cv2.CAP_PROP_FRAME_HEIGHT), cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == (240, 320)
+    cap.release()
+    assert not list(tmp_path.glob(".*tmp*"))              # the temporary file was renamed
+
+
+def test_png_overlays_are_named_after_source_and_frame(tmp_path, frames, tint, capsys):
+    video = write_mp4(tmp_path / "clip.mp4", frames[:2])
+    write_png(tmp_path / "still.png", frames[0])
+    overlay = tmp_path / "over"
+    status, err = run([video, tmp_path / "still.png", "--crop", "maize", "--out", tmp_path / "o.csv",
+                       tint_arg(tint), "--quiet", "--overlay", overlay], capsys)
+    assert status == 0, err
+    assert sorted(p.name for p in overlay.iterdir()) == ["clip_000000.png", "clip_000001.png", "still_000000.png"]
+    img = cv2.imread(str(overlay / "still_000000.png"))
+    assert img.shape == (240, 320, 3)
+
+
+def test_overlay_draws_the_rows_where_the_twin_has_them(twin, frames):
+    # the drawn sowing lines (the camera's projection) against the twin's own projection of its rows
+    cam, crop = Camera.paper(), Crop.maize()
+    drawn = row_polylines(cam, crop, OFFSETS[0])
+    truth = twin.row_lines(OFFSETS[0])
+    assert len(drawn) >= 2
+    for line in truth:
+        v = line[len(line) // 2, 1]
+        u_true = line[len(line) // 2, 0]
+        u_drawn = [np.interp(v, d[::-1, 1], d[::-1, 0]) for d in drawn
+                   if d[:, 1].min() <= v <= d[:, 1].max()]
+        assert min(abs(u - u_true) for u in u_drawn) < 0.5
+
+
+def _fake_camera(frames):
+    class FakeCapture:
+        def __init__(self, target):
+            assert target == 0, target
+            self.frames = list(frames)
+
+        def isOpened(self):
+            return True
+
+        def grab(self):
+            return bool(self.frames)
+
+        def retrieve(self):
+            return True, cv2.cvtColor(self.frames.pop(0), cv2.COLOR_RGB2BGR)
+
+        def get(self, prop):
+            return 0.0
+
+        def release(self):
+            pass
+
+    return FakeCapture
+
+
+def test_camera_index_with_max_frames(tmp_path, frames, tint, guidance, monkeypatch, capsys):
+    monkeypatch.setattr(cv2, "VideoCapture", _fake_camera(frames))
+    out = tmp_path / "live.csv"
+    status, err = run(["0", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--max-frames", "2"], capsys)
+    assert status == 0, err
+    rows = read_rows(out)
+    assert [(r["source"], r["frame"]) for r in rows] == [("camera:0", "0"), ("camera:0", "1")]
+    assert all(float(r["time_s"]) >= 0 for r in rows)
+    assert float(rows[1]["offset_m"]) == pytest.approx(guidance.measure(frames[1]).offset_m, abs=5e-5)
+    # resuming a live camera numbers the new frames after the old ones
+    monkeypatch.setattr(cv2, "VideoCapture", _fake_camera(frames))
+    status, err = run(["0", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--max-frames", "1",
+                       "--resume"], capsys)
+    assert status == 0, err
+    assert [r["frame"] for r in read_rows(out)] == ["0", "1", "2"]
+
+
+def _image_msg(ts, rgb, encoding):
+    Image = ts.types["sensor_msgs/msg/Image"]
+    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+    data = rgb[..., ::-1] if encoding == "bgr8" else rgb
+    h, w = rgb.shape[:2]
+    n = 1 if encoding == "mono8" else 3
+    data = data[..., 0] if n == 1 else data
+    return Image(header=Header(stamp=Time(sec=0, nanosec=0), frame_id="cam"), height=h, width=w,
+                 encoding=encoding, is_bigendian=0, step=w * n, data=np.ascontiguousarray(data).reshape(-1))
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory, frames):
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.LATEST)
+    path = tmp_path_factory.mktemp("bags") / "field_bag"
+    Comp = ts.types["sensor_msgs/msg/CompressedImage"]
+    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+    with Writer(path, version=9) as writer:
+        raw = writer.add_connection("/cam/image", "sensor_msgs/msg/Image", typestore=ts)
+        mono = writer.add_connection("/cam/mono", "sensor_msgs/msg/Image", typestore=ts)
+        comp = writer.add_connection("/cam/compressed", Comp.__msgtype__, typestore=ts)
+        t0 = 10**18
+        for i, (rgb, enc) in enumerate(zip(frames[:2], ("rgb8", "bgr8"))):
+            t = t0 + i * 100_000_000                                  # 10 Hz
+            writer.write(raw, t, ts.serialize_cdr(_image_msg(ts, rgb, enc), "sensor_msgs/msg/Image"))
+            writer.write(mono, t, ts.serialize_cdr(_image_msg(ts, rgb, "mono8"), "sensor_msgs/msg/Image"))
+            ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            msg = Comp(header=Header(stamp=Time(sec=0, nanosec=0), frame_id="cam"), format="png",
+                       data=buf.reshape(-1))
+            writer.write(comp, t, ts.serialize_cdr(msg, Comp.__msgtype__))
+    return path
+
+
+@pytest.mark.parametrize("topic", ["/cam/image", "/cam/compressed"])
+def test_ros2_bag_topics(tmp_path, bag, frames, tint, guidance, topic, capsys):
+    out = tmp_path / "bag.csv"
+    status, err = run([bag, "--topic", topic, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"], capsys)
+    assert status == 0, err
+    rows = read_rows(out)
+    assert [(r["source"], r["frame"]) for r in rows] == [(str(bag), "0"), (str(bag), "1")]
+    assert [float(r["time_s"]) for r in rows] == pytest.approx([0.0, 0.1])
+    # rgb8 and bgr8 (raw topic) and PNG (compressed) all reach the method as the same RGB frames
+    for r, rgb in zip(rows, frames):
+        assert float(r["offset_m"]) == pytest.approx(guidance.measure(rgb).offset_m, abs=5e-5)
+
+
+def test_ros2_bag_refuses_grayscale_and_asks_for_a_topic(tmp_path, bag, tint, capsys):
+    status, err = run([bag, "--topic", "/cam/mono", "--crop", "maize", "--out", tmp_path / "m.csv",
+                       tint_arg(tint), "--quiet"], capsys)
+    assert status == 2
+    assert f"{bag} frame 0: grayscale: a single-channel image (encoding mono8)" in err
+    assert len(read_rows(tmp_path / "m.csv")) == 0
+    status, err = run([bag, "--crop", "maize", "--out", tmp_path / "n.csv", tint_arg(tint), "--quiet"], capsys)
+    assert status == 2
+    assert "3 image topics" in err and "'/cam/image'" in err and "--topic" in err
+    status, err = run([bag, "--topic", "/nope", "--crop", "maize", "--out", tmp_path / "p.csv", "--quiet"], capsys)
+    assert status == 2 and "no topic '/nope'" in err
+
+
+def test_every_bad_input_is_named_and_the_rest_measured(tmp_path, frames, tint, monkeypatch, capsys):
+    d = tmp_path / "mixed"
+    d.mkdir()
+    write_png(d / "good.png", frames[0])
+    cv2.imwrite(str(d / "gray1.png"), frames[0][..., 1])                          # single channel
+    write_png(d / "gray3.png", np.repeat(frames[0][..., 1:2], 3, axis=2))         # three equal channels
+    write_png(d / "tiny.png", frames[0][:10, :12])
+    write_png(d / "other_size.png", cv2.resize(frames[0], (300, 200)))
+    (d / "broken.png").write_bytes(b"\x89PNG not really")
+    (d / "empty.jpg").write_bytes(b"")
+    (d / "folder.png").mkdir()                                                   # unreadable: a directory
+    write_png(d / "locked.png", frames[0])
+    (d / "notes.txt").write_text("not an image")
+    real_read = Path.read_bytes
+
+    def read_bytes(self):
+        if self.name == "locked.png":  # root reads through chmod 000: simulate the refusal
+            raise PermissionError(13, "Permission denied", str(self))
+        return real_read(self)
+
+    monkeypatch.setattr(Path, "read_bytes", read_bytes)
+    out = tmp_path / "mixed.csv"
+    status, err = run([d, tmp_path / "absent.png", str(tmp_path / "none_*.png"), "--crop", "maize", "--out", out,
+                       tint_arg(tint), "--quiet"], capsys)
+    assert status == 2
+    expected = {
+        "gray1.png": "grayscale: a single-channel image",
+        "gray3.png": "grayscale: its three colour channels are equal",
+        "tiny.png": "too small: 10x12 px (HxW), the minimum is 16x16",
+        "other_size.png": "wrong size: the frame is 200x300 px (HxW), the camera's is 240x320: pass --resize",
+        "broken.png": "undecodable: not an image OpenCV can read",
+        "empty.jpg": "undecodable: empty file",
+        "folder.png": "unreadable: is a directory",
+        "locked.png": "unreadable: permission denied",
+        "absent.png": "missing: no such file or directory",
+        "none_*.png": "missing: no file matches this pattern",
+    }
+    lines = err.strip().splitlines()
+    for name, reason in expected.items():
+        assert any(name in line and reason in line for line in lines), (name, err)
+    assert "size = [200, 300]" in err
+    assert "Traceback" not in err
+    assert [Path(r["source"]).name for r in read_rows(out)] == ["good.png"]
+    # --resize measures the frame of another size too (the bad ones stay bad)
+    status, err = run([d, "--crop", "maize", "--out", tmp_path / "resized.csv", tint_arg(tint), "--quiet",
+                       "--resize"], capsys)
+    assert status == 2
+    assert sorted(Path(r["source"]).name for r in read_rows(tmp_path / "resized.csv")) == ["good.png",
+                                                                                          "other_size.png"]
+
+
+def test_video_that_cannot_be_opened(tmp_path, tint, capsys):
+    (tmp_path / "bad.mp4").write_bytes(b"not a video at all" * 10)
+    status, err = run([tmp_path / "bad.mp4", "--crop", "maize", "--out", tmp_path / "v.csv", tint_arg(tint)], capsys)
+    assert status == 2 and "bad.mp4" in err and "undecodable" in err
+
+
+def test_refuses_existing_outputs_then_resume_and_overwrite(tmp_path, frames, tint, monkeypatch, capsys):
+    d = tmp_path / "in"
+    d.mkdir()
+    write_png(d / "a.png", frames[0])
+    write_png(d / "b.png", frames[1])
+    out = tmp_path / "out.csv"
+    args = [d, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"]
+    assert run(args, capsys)[0] == 0
+    before = out.read_bytes()
+    status, err = run(args, capsys)
+    assert status == 2
+    assert str(out) in err and "--resume" in err and "--overwrite" in err
+    assert out.read_bytes() == before
+    # --resume measures only what the CSV lacks
+    write_png(d / "c.png", frames[2])
+    calls = []
+    real = Guidance.measure
+    monkeypatch.setattr(Guidance, "measure", lambda self, rgb: calls.append(1) or real(self, rgb))
+    assert run(args + ["--resume"], capsys)[0] == 0
+    assert len(calls) == 1
+    assert out.read_bytes().startswith(before)
+    assert [Path(r["source"]).name for r in read_rows(out)] == ["a.png", "b.png", "c.png"]
+    # a partial last line (a killed run) is cut off and measured again
+    out.write_bytes(out.read_bytes()[:-12])
+    calls.clear()
+    assert run(args + ["--resume"], capsys)[0] == 0
+    assert len(calls) == 1 and [Path(r["source"]).name for r in read_rows(out)] == ["a.png", "b.png", "c.png"]
+    # --overwrite measures everything again
+    calls.clear()
+    assert run(args + ["--overwrite"], capsys)[0] == 0
+    assert len(calls) == 3 and len(read_rows(out)) == 3
+    # an overlay folder that holds other files
+    over = tmp_path / "over"
+    over.mkdir()
+    (over / "keep.txt").write_text("mine")
+    status, err = run([d, "--crop", "maize", "--out", tmp_path / "new.csv", tint_arg(tint), "--quiet",
+                       "--overlay", over], capsys)
+    assert status == 2 and str(over) in err and "--resume" in err and "--overwrite" in err
+    assert not (tmp_path / "new.csv").exists() and sorted(p.name for p in over.iterdir()) == ["keep.txt"]
+
+
+def test_resume_refuses_a_foreign_csv(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "other.csv"
+    out.write_text("x,y\n1,2\n")
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--resume"], capsys)
+    assert status == 2 and "not a rowlib measure CSV" in err
+    assert out.read_text() == "x,y\n1,2\n"
+
+
+def test_interrupt_leaves_whole_rows_and_status_130(tmp_path, frames, tint, monkeypatch, capsys):
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(4):
+        write_png(d / f"f{i}.png", frames[i % 3])
+    real, calls = Guidance.measure, []
+
+    def measure(self, rgb):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(self, rgb)
+
+    monkeypatch.setattr(Guidance, "measure", measure)
+    out = tmp_path / "out.csv"
+    status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint)], capsys)
+    assert status == 130
+    assert "Traceback" not in err
+    assert [line for line in err.splitlines() if "interrupted" in line] == [
+        f"rowlib measure: interrupted: {out} holds the 2 frames measured so far, as whole rows "
+        f"(run again with --resume to go on)"]
+    text = out.read_text()
+    assert text.endswith("\n")
+    rows = list(csv.reader(text.splitlines()))
+    assert len(rows) == 3 and all(len(r) == len(HEADER) for r in rows)
+    # the same interrupt under --overwrite keeps whole rows too (the temporary file is renamed)
+    calls.clear()
+    status, _ = run([d, "--crop", "maize", "--out", out, tint_arg(tint), "--overwrite", "--quiet"], capsys)
+    assert status == 130 and len(read_rows(out)) == 2 and not list(tmp_path.glob(".out.csv*"))
+
+
+def test_internal_error_names_the_frame_traceback_only_with_debug(tmp_path, frames, tint, monkeypatch, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+
+    def boom(self, rgb):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(Guidance, "measure", boom)
+    args = [tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint), "--overwrite"]
+    status, err = run(args, capsys)
+    assert status == 1
+    assert f"internal error on {tmp_path / 'a.png'} frame 0: RuntimeError: boom" in err
+    assert "Traceback" not in err and "--debug" in err
+    status, err = run(args + ["--debug"], capsys)
+    assert status == 1 and "Traceback" in err
+
+
+def _camera_files(tmp_path):
+    cam = Camera.paper()
+    toml = tmp_path / "cam.toml"
+    toml.write_text("height_m = 1.1\ntilt_deg = 45.0\nfov_deg = [45.0, 60.0]\nsize = [240, 320]\n"
+                    "dist = [-0.25, 0.05, 0.0, 0.0, 0.0]\n")
+    js = tmp_path / "cam.json"
+    js.write_text(json.dumps({"K": cam.K.tolist(), "dist": list(cam.dist), "image_size": [320, 240],
+                              "height_m": 1.1, "tilt_deg": 45.0}))
+    return toml, js
+
+
+def test_camera_files_toml_and_opencv_json_give_the_paper_camera(tmp_path, frames, tint, guidance, capsys):
+    from rowlib.cli import load_camera
+
+    toml, js = _camera_files(tmp_path)
+    for path in (toml, js):
+        cam = load_camera(path)
+        assert cam.size == (240, 320) and cam.dist == Camera.paper().dist
+        assert (cam.fx, cam.fy, cam.cx, cam.cy) == pytest.approx((Camera.paper().fx, Camera.paper().fy,
+                                                                   159.5, 119.5))
+    write_png(tmp_path / "a.png", frames[0])
+    status, err = run([tmp_path / "a.png", "--camera", toml, "--crop", "maize", "--out", tmp_path / "o.csv",
+                       tint_arg(tint)], capsys)
+    assert status == 0 and "no --camera given" not in err
+    assert float(read_rows(tmp_path / "o.csv")[0]["offset_m"]) == pytest.approx(
+        guidance.measure(frames[0]).offset_m, abs=5e-5)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = [45, 60]\nsize = [240, 320]\nfocal = 3\n", "unknown key 'focal'"),
+    ("height_m = 1.1\ntilt_deg = 45\nsize = [240, 320]\n", "missing key 'fov_deg'"),
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = [45, 175]\nsize = [240, 320]\n", "must be in [5, 170]"),
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = [45, 60]\nsize = [240, 320]\ndist = [-0.5, 0.1, 0, 0, 0]\n",
+     "folds the image back"),
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = [45, 60]\nsize = [8, 8]\n", "below the minimum 16x16"),
+    ("K = [[277, 0, 250], [0, 290, 119.5], [0, 0, 1]]\nimage_size = [240, 320]\nheight_m = 1.1\ntilt_deg = 45\n",
+     "lies outside the image"),
+    ("K = [[277, 0, 159.5], [0, 290, 119.5], [0, 0, 1]]\nimage_size = [320, 240]\nheight_m = 1.1\ntilt_deg = 45\n"
+     "size = [240, 320]\n", "unknown key 'size'"),
+    ("height_m = = 1\n", "not valid TOML"),
+])
+def test_bad_camera_files_are_refused_by_name(tmp_path, text, message, capsys):
+    path = tmp_path / "cam.toml"
+    path.write_text(text)
+    status, err = run([tmp_path, "--camera", path, "--crop", "maize", "--out", tmp_path / "o.csv"], capsys)
+    assert status == 2
+    assert f"camera file {path}" in err and message in err and "Traceback" not in err
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_swapped_image_size_gets_a_note(tmp_path, capsys):
+    from rowlib.cli import load_camera
+
+    path = tmp_path / "cam.toml"
+    path.write_text("K = [[277, 0, 159.5], [0, 290, 119.5], [0, 0, 1]]\nimage_size = [240, 320]\n"
+                    "height_m = 1.1\ntilt_deg = 45\n")
+    notes = []
+    assert load_camera(path, notes=notes).size == (320, 240)
+    assert len(notes) == 1 and "image_size is [W, H]" in notes[0]
+    path.write_text("K = [[277, 0, 159.5], [0, 290, 119.5], [0, 0, 1]]\nimage_size = [320, 240]\n"
+                    "height_m = 1.1\ntilt_deg = 45\n")
+    load_camera(path, notes=notes)
+    assert len(notes) == 1
+
+
+def test_crop_file_and_plant_size(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    crop_file = tmp_path / "mine.json"
+    crop_file.write_text(json.dumps({"row_spacing_m": 0.75, "plant_spacing_m": 0.2, "plant_height_m": 0.5,
+                                     "plant_width_m": 0.3}))
+    out = tmp_path / "o.csv"
+    status, err = run([tmp_path / "a.png", "--crop", crop_file, "--out", out, tint_arg(tint), "--quiet"], capsys)
+    assert status == 0, err
+    narrow = Crop("mine", 0.75, 0.2, 0.5, 0.3)
+    expected = Guidance(Camera.paper(), narrow, lines=20, target_ab=tint).measure(frames[0])
+    assert float(read_rows(out)[0]["offset_m"]) == pytest.approx(expected.offset_m, abs=5e-5)
+    # --plant-size on the maize preset gives the same plants as that file
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--plant-size", "0.5x0.3", "--out", out,
+                       "--overwrite", tint_arg(tint), "--quiet"], capsys)
+    assert status == 0, err
+    assert float(read_rows(out)[0]["offset_m"]) == pytest.approx(expected.offset_m, abs=5e-5)
+    assert dataclasses.replace(Crop.maize(), plant_width_m=0.3) == dataclasses.replace(narrow, name="maize")
+    crop_file.write_text(json.dumps({"row_spacing_m": 0.75, "plant_spacing_m": 0.2, "plant_height_m": 0.5,
+                                     "plant_width_m": 0.3, "colour": "green"}))
+    status, err = run([tmp_path / "a.png", "--crop", crop_file, "--out", tmp_path / "p.csv"], capsys)
+    assert status == 2 and "unknown key 'colour'" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--lines", "0"], "--lines"),
+    (["--tint", "green"], "--tint"),
+    (["--plant-size", "big"], "--plant-size"),
+    (["--min-confidence", "1.5"], "--min-confidence"),
+    (["--method", "single", "--lines", "10"], "--lines is for the pattern method"),
+    (["--plant-size", "0.5x0.9"], "plant_width_m must be smaller than row_spacing_m"),
+    (["--resume", "--overwrite"], "not allowed with argument"),
+])
+def test_bad_arguments_exit_2(tmp_path, frames, args, message, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", *args], capsys)
+    assert status == 2 and message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("method", ["single", "multiband"])
+def test_histogram_methods_run_with_their_default_threshold(tmp_path, frames, tint, method, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "o.csv"
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--method", method, "--out", out, tint_arg(tint)],
+                      capsys)
+    assert status == 0, err
+    m = Guidance(Camera.paper(), Crop.maize(), method=method, target_ab=tint).measure(frames[0])
+    row = read_rows(out)[0]
+    assert float(row["offset_m"]) == pytest.approx(m.offset_m, abs=5e-5)
+    assert f"confidence >= {DEFAULT_MIN_CONFIDENCE[method]:g}" in err
+
+
+def test_default_thresholds_follow_the_study_table():
+    # results/tables/confidence_thresholds.csv, read with the csv module (the CLI itself does not read it)
+    with open(REPO / "results" / "tables" / "confidence_thresholds.csv", newline="") as f:
+        table = {(r["algorithm"], r["variant"]): float(r["threshold"]) for r in csv.DictReader(f)}
+    assert DEFAULT_MIN_CONFIDENCE["multiband"] == pytest.approx(table["Hists", "With Dist."], abs=0.005)
+    assert DEFAULT_MIN_CONFIDENCE["single"] == pytest.approx(table["Hist", "With Dist."], abs=0.005)
+    for variant in ("All Lines", "20 Lines", "10 Lines"):
+        assert DEFAULT_MIN_CONFIDENCE["pattern"] == pytest.approx(table["Pattern", variant], abs=0.015)
+
+
+def test_help_lists_the_options(capsys):
+    assert main(["measure", "--help"]) == 0
+    text = capsys.readouterr().out
+    for option in ("--camera", "--crop", "--method", "--lines", "--plant-size", "--min-confidence", "--tint",
+                   "--resize", "--overlay", "--topic", "--max-frames", "--resume", "--overwrite", "--quiet",
+                   "--debug", "exit status"):
+        assert option in text
+    assert "auto" not in text.split("--plant-size")[1].split("\n  --")[0]
