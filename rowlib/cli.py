@@ -35,7 +35,7 @@ from .camera import Camera
 from .crop import Crop
 from .guidance import METHODS, Guidance
 from ._io import atomic_write
-from .sources import MIN_SIZE_PX, BadInput, ImageFiles, open_inputs
+from .sources import MIN_SIZE_PX, ImageFiles, open_inputs
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE"]
 
@@ -483,11 +483,11 @@ def row_polylines(camera: Camera, crop: Crop, offset_m: float, *, n_points: int 
 def draw_overlay(rgb, camera: Camera, crop: Crop, offset_m: float, confidence: float, accepted: bool):
     """The frame with its matched rows, confidence and accepted state drawn on it, as BGR (for OpenCV writers).
 
-    Rows are green on an accepted frame, red on a rejected one.
+    Rows are yellow on an accepted frame, red on a rejected one.
     """
     bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
     h, w = bgr.shape[:2]
-    colour = (60, 220, 60) if accepted else (40, 40, 230)
+    colour = (0, 230, 255) if accepted else (60, 40, 255)  # BGR: yellow, red (green would vanish on plants)
     thick = max(1, round(w / 320))
     for line in row_polylines(camera, crop, offset_m):
         cv2.polylines(bgr, [np.round(line).astype(np.int32).reshape(-1, 1, 2)], False, colour, thick, cv2.LINE_AA)
@@ -508,7 +508,7 @@ def _err(msg: str, bar=None):
 
 
 def _where(src, frame) -> str:
-    if isinstance(src, (ImageFiles, BadInput)):
+    if frame.frame is None or isinstance(src, ImageFiles):
         return frame.source
     return f"{frame.source} frame {frame.frame}"
 
@@ -542,8 +542,9 @@ def _measure(args) -> int:
         camera = load_camera(args.camera, notes=notes)
     else:
         camera = Camera.paper()
-        _err("rowlib measure: note: no --camera given: using the paper's camera (1.1 m high, 45 deg tilt, field of "
-             "view 45 x 60 deg, 240 x 320 px, its barrel lens); offsets are right only for that geometry")
+        if not args.quiet:
+            _err("rowlib measure: note: no --camera given: using the paper's camera (1.1 m high, 45 deg tilt, "
+                 "field of view 45 x 60 deg, 240 x 320 px, its barrel lens); offsets are right only for that geometry")
     crop = load_crop(args.crop)
     if args.plant_size is not None:
         try:
@@ -592,12 +593,12 @@ def _measure(args) -> int:
             seen = done.get(src.name, set())
             first = (max(seen) + 1) if (src.live and seen) else 0
             for frame in src.frames(skip=frozenset() if src.live else frozenset(seen), max_frames=args.max_frames):
-                index = frame.frame + first
-                current = f"{src.name} frame {index}"
                 if frame.error is not None:
                     n_bad += 1
                     _err(f"rowlib measure: {_where(src, frame)}: {frame.error}", bar)
                     continue
+                index = frame.frame + first
+                current = f"{src.name} frame {index}"
                 rgb = frame.rgb
                 if rgb.shape[:2] != camera.size:
                     fh, fw = rgb.shape[:2]
@@ -661,6 +662,8 @@ def _close(csv_out, overlay, bar):
 
 def main(argv=None) -> int:
     """Run the ``rowlib`` command line on ``argv`` (default: ``sys.argv[1:]``) and return the exit status."""
+    # FFmpeg's own log lines ("moov atom not found") would repeat what the bad-input message says
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -66,8 +66,9 @@ class Frame(NamedTuple):
     ----------
     source : str
         The file, folder entry, ``camera:N`` or bag the frame comes from.
-    frame : int
-        Index of the frame in its source (0 for a still image).
+    frame : int or None
+        Index of the frame in its source (0 for a still image); None for an
+        error about the whole source (a video or bag that cannot be opened).
     time_s : float or None
         Time of the frame in its source, seconds; None for still images.
     rgb : (H, W, 3) uint8 ndarray or None
@@ -77,7 +78,7 @@ class Frame(NamedTuple):
     """
 
     source: str
-    frame: int
+    frame: int | None
     time_s: float | None
     rgb: np.ndarray | None
     error: str | None = None
@@ -173,7 +174,7 @@ class BadInput(Source):
         self.name, self.error = name, error
 
     def frames(self, *, skip=frozenset(), max_frames=None):
-        yield Frame(self.name, 0, None, None, self.error)
+        yield Frame(self.name, None, None, None, self.error)
 
 
 class ImageFiles(Source):
@@ -237,7 +238,7 @@ class Video(Source):
         cap = self._open()
         try:
             if not cap.isOpened():
-                yield Frame(self.name, 0, None, None, self._open_error())
+                yield Frame(self.name, None, None, None, self._open_error())
                 return
             index, start = 0, time.monotonic()
             while max_frames is None or index < max_frames:
@@ -256,7 +257,7 @@ class Video(Source):
                         yield Frame(self.name, index, t, None if error else rgb, error)
                 index += 1
             if index == 0:
-                yield Frame(self.name, 0, None, None, "undecodable: the video has no frame OpenCV can read")
+                yield Frame(self.name, None, None, None, "undecodable: the video has no frame OpenCV can read")
         finally:
             cap.release()
 
