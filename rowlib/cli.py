@@ -35,7 +35,7 @@ from .camera import Camera
 from .crop import Crop
 from .guidance import METHODS, Guidance
 from ._io import atomic_write
-from .sources import MIN_SIZE_PX, ImageFiles, open_inputs
+from .sources import MIN_SIZE_PX, ImageFile, open_inputs
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE"]
 
@@ -508,7 +508,7 @@ def _err(msg: str, bar=None):
 
 
 def _where(src, frame) -> str:
-    if frame.frame is None or isinstance(src, ImageFiles):
+    if frame.frame is None or isinstance(src, ImageFile):
         return frame.source
     return f"{frame.source} frame {frame.frame}"
 
@@ -592,6 +592,7 @@ def _measure(args) -> int:
         for src in sources:
             seen = done.get(src.name, set())
             first = (max(seen) + 1) if (src.live and seen) else 0
+            current = src.name
             for frame in src.frames(skip=frozenset() if src.live else frozenset(seen), max_frames=args.max_frames):
                 if frame.error is not None:
                     n_bad += 1
@@ -627,6 +628,7 @@ def _measure(args) -> int:
                                                                     accepted))
                 if bar is not None:
                     bar.update()
+                current = f"{src.name} after frame {index}"
             current = None
     except UsageError:
         _close(csv_out, overlay, bar)

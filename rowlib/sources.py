@@ -43,7 +43,7 @@ from typing import Iterator, NamedTuple
 import cv2
 import numpy as np
 
-__all__ = ["Frame", "Source", "ImageFiles", "Video", "LiveCamera", "RosBag", "open_inputs",
+__all__ = ["Frame", "Source", "ImageFile", "Video", "LiveCamera", "RosBag", "open_inputs",
            "decode_image", "check_frame", "IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS", "MIN_SIZE_PX"]
 
 #: File name endings read as still images in a folder.
@@ -177,7 +177,7 @@ class BadInput(Source):
         yield Frame(self.name, None, None, None, self.error)
 
 
-class ImageFiles(Source):
+class ImageFile(Source):
     """One still image file (frame 0)."""
 
     def __init__(self, path: str):
@@ -379,7 +379,7 @@ def _source_for_path(path: Path, topic) -> Source:
             return BadInput(str(path), f"unreadable: {exc}")
     if path.suffix.lower() in VIDEO_EXTENSIONS and not path.is_dir():
         return Video(str(path))
-    return ImageFiles(str(path))
+    return ImageFile(str(path))
 
 
 def open_inputs(inputs, *, topic: str | None = None) -> tuple[list[Source], list[str]]:
