@@ -199,7 +199,7 @@ class ImageFile(Source):
 
 
 class Video(Source):
-    """A video file, or a camera when ``device`` is an int, read with ``cv2.VideoCapture``."""
+    """A video file read with ``cv2.VideoCapture``; ``time_s`` is ``frame / fps``."""
 
     def __init__(self, path: str):
         self.name = str(path)
