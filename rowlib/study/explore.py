@@ -64,12 +64,21 @@ class SegmentationExplorer:
         self.rgb = check_rgb(rgb)
         a0, b0 = target_tint(rgb) if target_ab is None else target_ab
         ra, rb = radius_ab
-        slider = dict(continuous_update=False, readout_format=".1f")
+        # one description width for all four, wide enough for the longest name (ipywidgets'
+        # default cuts it after a dozen characters), so that the tracks line up
+        slider = dict(continuous_update=False, readout_format=".1f",
+                      style={"description_width": "16em"}, layout=widgets.Layout(width="40em"))
         self.sliders = {
-            "a": widgets.FloatSlider(value=a0, min=-80, max=40, step=0.5, description="a* (green-magenta)", **slider),
-            "b": widgets.FloatSlider(value=b0, min=-40, max=90, step=0.5, description="b* (blue-yellow)", **slider),
-            "radius_a": widgets.FloatSlider(value=ra, min=1, max=60, step=0.5, description="radius a*", **slider),
-            "radius_b": widgets.FloatSlider(value=rb, min=1, max=100, step=0.5, description="radius b*", **slider),
+            "a": widgets.FloatSlider(value=a0, min=-80, max=40, step=0.5, description="target a* (green-magenta)",
+                                     tooltip="a* of the ellipse's centre (CIE units)", **slider),
+            "b": widgets.FloatSlider(value=b0, min=-40, max=90, step=0.5, description="target b* (blue-yellow)",
+                                     tooltip="b* of the ellipse's centre (CIE units)", **slider),
+            "radius_a": widgets.FloatSlider(value=ra, min=1, max=60, step=0.5, description="ellipse radius a*",
+                                            tooltip="half-axis along a* (CIE units): narrow tells crop from weeds",
+                                            **slider),
+            "radius_b": widgets.FloatSlider(value=rb, min=1, max=100, step=0.5, description="ellipse radius b*",
+                                            tooltip="half-axis along b* (CIE units): wide takes in shade and sun",
+                                            **slider),
         }
         self.image = widgets.Image(format="png")
         self.label = widgets.Label()
