@@ -1,7 +1,7 @@
 """The threshold explorer of notebook 01 in a real browser (JupyterLab + headless Chromium).
 
 A user's path: JupyterLab opens ``notebooks/01_segmentation.ipynb``, Run All
-draws the explorer (:class:`rowlib.explore.SegmentationExplorer`), its sliders
+draws the explorer (:class:`rowlib.study.explore.SegmentationExplorer`), its sliders
 show their full names, and moving a slider with the keyboard redraws the mask.
 
 Everything runs in a temporary folder: a copy of ``rowlib/``, ``data/`` and the
@@ -19,7 +19,7 @@ kept in the test's temporary folder (``explorer.png``).
 
 from __future__ import annotations
 
-import hashlib
+import importlib.util
 import json
 import os
 import secrets
@@ -46,13 +46,12 @@ pytestmark = pytest.mark.browser
 for _path, _package in [(CHROMIUM, "chromium"), (CHROMEDRIVER, "chromium-driver")]:
     if not os.access(_path, os.X_OK):
         pytest.skip(f"{_path} not found (apt-get install {_package})", allow_module_level=True)
-webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip install selenium)")
-pytest.importorskip("jupyterlab", reason="jupyterlab is not installed")
-pytest.importorskip("papermill", reason="papermill is not installed")
-
-import nbformat  # noqa: E402
-from papermill.iorw import load_notebook_node  # noqa: E402
-from papermill.parameterize import parameterize_notebook  # noqa: E402
+# found, not imported: jupyterlab and papermill take seconds to import, which every run of the
+# suite would pay at collection even with -m "not browser"
+for _module in ("jupyterlab", "papermill"):
+    if importlib.util.find_spec(_module) is None:
+        pytest.skip(f"{_module} is not installed (environment.txt)", allow_module_level=True)
+webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (environment.txt)")
 
 from selenium.common.exceptions import TimeoutException  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
@@ -97,7 +96,11 @@ def _stop(proc, timeout_s=15.0):
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory, deadline):
     """A JupyterLab on 127.0.0.1 serving a copy of the notebook; yields (base URL, token, folder)."""
-    from rowlib import crbd
+    import nbformat
+    from papermill.iorw import load_notebook_node
+    from papermill.parameterize import parameterize_notebook
+
+    from rowlib.study import crbd
 
     tmp = tmp_path_factory.mktemp("browser")
     repo = tmp / "repo"
@@ -111,7 +114,8 @@ def lab(tmp_path_factory, deadline):
     nbformat.write(nb, notebooks / NOTEBOOK)
 
     home = tmp / "home"
-    env = dict(os.environ, HOME=str(home), PYTHONPATH=str(repo))
+    env = dict(os.environ, HOME=str(home), XDG_CONFIG_HOME=str(home / ".config"), XDG_CACHE_HOME=str(home / ".cache"),
+               PYTHONPATH=str(repo))
     for var, sub in [("JUPYTER_CONFIG_DIR", "config"), ("JUPYTER_DATA_DIR", "data"),
                      ("JUPYTER_RUNTIME_DIR", "runtime"), ("IPYTHONDIR", "ipython"),
                      ("JUPYTERLAB_SETTINGS_DIR", "lab-settings"), ("JUPYTERLAB_WORKSPACES_DIR", "lab-workspaces")]:
@@ -167,13 +171,16 @@ def browser(lab):
     from selenium.webdriver.chrome.service import Service
 
     _, _, tmp = lab
+    # a HOME of its own too: Chromium keeps its crash reports under ~/.config whatever the profile
+    home = tmp / "chromium-home"
+    env = dict(os.environ, HOME=str(home), XDG_CONFIG_HOME=str(home / ".config"), XDG_CACHE_HOME=str(home / ".cache"))
     options = Options()
     options.binary_location = CHROMIUM
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-quic",
                 "--no-first-run", "--disable-background-networking", "--disable-component-update",
                 "--disable-sync", "--window-size=1400,1400", f"--user-data-dir={tmp / 'chromium-profile'}"):
         options.add_argument(arg)
-    service = Service(CHROMEDRIVER, log_output=str(tmp / "chromedriver.log"))
+    service = Service(CHROMEDRIVER, log_output=str(tmp / "chromedriver.log"), env=env)
     driver = webdriver.Chrome(service=service, options=options)
     try:
         driver.set_page_load_timeout(60)
@@ -224,7 +231,7 @@ def _descriptions():
     """The explorer's slider names, from rowlib itself (a 2x2 grey image is enough)."""
     import numpy as np
 
-    from rowlib.explore import SegmentationExplorer
+    from rowlib.study.explore import SegmentationExplorer
 
     explorer = SegmentationExplorer(np.full((2, 2, 3), 128, np.uint8), target_ab=(0.0, 0.0))
     return {key: s.description for key, s in explorer.sliders.items()}
