@@ -110,3 +110,63 @@ def test_paper_sweeps_pass_their_options_to_every_sweep():
 def test_paper_sweeps_refuses_a_step_that_gives_no_displacements():
     with pytest.raises(ValueError, match="step_m"):
         paper_sweeps(step_m=0.0)
+
+
+# ---------------------------------------------------------------- the listed deviations
+from rowlib.study.check import DEVIATIONS, compare_with_deviations, load_deviations  # noqa: E402
+
+
+def _report(cells, claims):
+    rows = [dict(table=t, crop="maize", algorithm=a, variant=v, condition=c, metric=m, ok=ok, suspect=s)
+            for t, a, v, c, m, ok, s in cells]
+    rows += [dict(table="claim", crop="", algorithm=name, variant="", condition="", metric="", ok=ok, suspect=False)
+             for name, ok in claims]
+    return pd.DataFrame(rows)
+
+
+def _deviations(keys):
+    return pd.DataFrame([dict(table=t, algorithm=a, variant=v, condition=c, metric=m, cause="measured")
+                         for t, a, v, c, m in keys])
+
+
+def test_the_check_holds_the_reproduction_to_the_list():
+    report = _report([("1", "Hist", "No Dist.", "weed_5", "r2", False, False),
+                      ("1", "Hist", "No Dist.", "weed_20", "r2", True, False),
+                      ("1", "Hist", "No Dist.", "weed_40", "r2", False, True),     # suspect: not counted
+                      ("4", "Hist", "No Dist.", "missing_5", "r2", False, False)],  # Table 4: not counted
+                     [("claim_a", False), ("claim_b", True)])
+    exact = _deviations([("1", "Hist", "No Dist.", "weed_5", "r2"), ("claim", "claim_a", "", "", "")])
+    assert compare_with_deviations(report, exact).empty
+    # a new deviation, a listed cell back within tolerance, a claim that changed, a key of nothing
+    wrong = _deviations([("1", "Hist", "No Dist.", "weed_20", "r2"), ("claim", "claim_b", "", "", ""),
+                         ("2", "Hist", "No Dist.", "weed_5", "r2")])
+    kinds = compare_with_deviations(report, wrong)["kind"].tolist()
+    assert sorted(kinds) == sorted(["new deviation", "back within tolerance", "claim changed", "claim changed",
+                                    "not in the report"])
+
+
+def test_the_committed_list_gives_a_cause_for_counted_cells_of_the_paper():
+    deviations = load_deviations()
+    paper = load_paper_tables()
+    cells = deviations[deviations["table"] != "claim"]
+    assert set(cells["table"].astype(int)) <= set(COUNTED_TABLES)
+    keys = {tuple(str(v) for v in k) for k in paper[["table", "algorithm", "variant", "condition", "metric"]]
+            .itertuples(index=False)}
+    assert all(tuple(k) in keys for k in cells[["table", "algorithm", "variant", "condition", "metric"]]
+               .itertuples(index=False))
+    assert (deviations["cause"].str.len() > 40).all()
+
+
+@pytest.mark.parametrize("text, match", [("table,algorithm,variant,condition,metric,cause\n1,Hist,No Dist.,weed_5,r2,\n",
+                                          "give no cause"),
+                                         ("table,algorithm,variant,condition,metric\n", "missing columns"),
+                                         ("table,algorithm,variant,condition,metric,cause\n1,Hist,No Dist.,weed_5,r2,a\n"
+                                          "1,Hist,No Dist.,weed_5,r2,b\n", "repeat")])
+def test_a_bad_list_is_refused(tmp_path, text, match):
+    path = tmp_path / "deviations.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        load_deviations(path)
+    with pytest.raises(FileNotFoundError, match="no deviations list"):
+        load_deviations(tmp_path / "none.csv")
+    assert DEVIATIONS.name == "deviations.csv"

@@ -88,7 +88,7 @@ def test_variant_options_reach_only_the_named_algorithms(sets):
 def test_lens_sizes_weeds_and_noise_cases(sets):
     lens = sets["lens"].cases
     assert case_options(lens["ideal lens"]) == {"lens_dist": (0.0,) * 5}
-    assert case_options(lens["twice the default"])["lens_dist"][:2] == tuple(2 * k for k in PAPER_DIST[:2])
+    assert case_options(lens["1.5 times the default"])["lens_dist"][:2] == tuple(1.5 * k for k in PAPER_DIST[:2])
     assert case_options(sets["sizes"].cases["1.25 of it"]) == {"plant_scale": 1.25}
     weeds = sets["weeds"].cases
     assert (weeds["0.05-0.30 m (default)"].columns["weed_diameter_min_m"],

@@ -211,7 +211,7 @@ def whatif_sets(camera: Camera | None = None) -> dict:
       and the image top;
     - ``peak``: both histogram methods read at the folded histogram's
       maximum, as the paper words it;
-    - ``lens``: an ideal lens and one twice as strong as the default;
+    - ``lens``: an ideal lens and one 1.5 times as strong as the default;
     - ``width``: pattern templates 0.9-0.5 times as wide as the rows measure;
     - ``combined``: the pivot and the template widths that came closest, joined;
     - ``noise``: plants with less dither and rotation, symmetric, without yaw;
@@ -232,7 +232,10 @@ def whatif_sets(camera: Camera | None = None) -> dict:
     y_near = centre_column_y(cam, cam.height - 1)
     windows = {"centred on the pivot (default)": None, "to 2.0 m": 2.0, "to the image top": top_m}
     k1, k2 = PAPER_DIST[:2]
-    lenses = {"ideal lens": (0.0,) * 5, "default": None, "twice the default": (2 * k1, 2 * k2, 0.0, 0.0, 0.0)}
+    # the strongest round step that keeps the lens one-to-one out to the image corners (twice the
+    # default folds the corners back, which Camera refuses)
+    lenses = {"ideal lens": (0.0,) * 5, "default": None,
+              "1.5 times the default": (1.5 * k1, 1.5 * k2, 0.0, 0.0, 0.0)}
     widths = {"as the rows measure (default)": None, **{f"{f:.1f} of it": f for f in (0.9, 0.8, 0.7, 0.6, 0.5)}}
     clean = dict(plant_dither_m=0.0, plant_rotation_deg=0.0)
     noise = {"as drawn (default)": {},
