@@ -56,7 +56,7 @@ test: $(STAMP)  ## run the unit tests
 bench: $(STAMP)  ## time the fast path against the reference in one run (CI smoke: make bench BENCH_ARGS=--smoke)
 	$(PY) bench/bench.py $(BENCH_ARGS)
 
-check: $(STAMP)  ## reduced reproduction of Tables 1-8, compared with the paper: results/check/report.csv
+check: $(STAMP)  ## reduced reproduction of Tables 1-8 against the paper; fails unless its deviations are those of data/paper/deviations.csv
 	$(PY) -m rowlib.study.check
 
 whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the paper leaves open, results/tables/beyond_*.csv
