@@ -382,27 +382,59 @@ class FieldTwin:
         offset_m = check_finite(offset_m, "offset_m")
         index = check_int(index, "index", 0)
         rng = self.rng_for(offset_m, index)
-        crop = self.crop
-        ch, cw = self._canvas_size
 
         yaw_deg = float(rng.uniform(-self.vp_noise_deg, self.vp_noise_deg)) if self.vp_noise_deg else 0.0
         tan_yaw = math.tan(math.radians(yaw_deg))
 
         rgb = self._soil(rng)
 
-        # Distance of every canvas pixel's ground point from the nearest sowing
-        # line, for the inter-row area (weeds go where the crop is not).
-        # (X relative to the offset rows, with the yaw about the pivot undone)
-        row_x = self._ground_X - np.float32(offset_m) - np.float32(tan_yaw) * (self._ground_Y - np.float32(self._pivot_y))
-        dist_row = crop.distance_to_rows_m(row_x)
-        ground_ok = np.isfinite(self._ground_Y)
-        inter_row = ground_ok & (dist_row > crop.plant_width_m / 2)
+        inter_row = self._inter_row(offset_m, tan_yaw)
 
         plants, counts = self._plant_items(rng, offset_m, tan_yaw)
         weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row)
 
-        items = plants + weeds
-        items.sort(key=lambda it: -it[0])  # far to near
+        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng)
+
+        n_inter = max(int(inter_row.sum()), 1)
+        params = dict(
+            seed=self.seed, index=int(index), yaw_deg=yaw_deg, n_plants=len(plants), **counts,
+            n_weeds=len(weeds),
+            weed_cover=float(weed_area) / n_inter, shade=shade, flare=flare,
+        )
+        return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
+
+    def _inter_row(self, offset_m: float, tan_yaw: float) -> np.ndarray:
+        """Canvas pixels whose ground point lies in the inter-row (weeds go where the crop is not).
+
+        The distance of every canvas pixel's ground point from the nearest
+        sowing line, with X taken relative to the offset rows and the yaw about
+        the pivot undone, compared with half the plant width.
+        """
+        row_x = self._ground_X - np.float32(offset_m) - np.float32(tan_yaw) * (self._ground_Y - np.float32(self._pivot_y))
+        dist_row = self.crop.distance_to_rows_m(row_x)
+        return np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
+
+    def _paint_view(self, rgb, items, rng):
+        """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
+
+        Parameters
+        ----------
+        rgb : (ch, cw, 3) float32 ndarray
+            The canvas with its soil, painted in place.
+        items : list
+            Billboards (see :meth:`_billboards`), in any order.
+        rng : numpy.random.Generator
+            Draws the shade, the flare and the sensor noise.
+
+        Returns
+        -------
+        rgb : (H, W, 3) uint8 ndarray
+        label : (H, W) uint8 ndarray
+            1 crop, 2 weed, 0 soil.
+        shade, flare : bool
+        """
+        ch, cw = self._canvas_size
+        items = sorted(items, key=lambda it: -it[0])  # far to near
         label = np.zeros((ch, cw), np.uint8)  # 1 crop, 2 weed
         for item in items:
             self._paint(rgb, label, item)
@@ -421,14 +453,18 @@ class FieldTwin:
             h, w = self.camera.size
             rgb = np.ascontiguousarray(rgb[my:my + h, mx:mx + w])
             label = np.ascontiguousarray(label[my:my + h, mx:mx + w])
+        return rgb, label, shade, flare
 
-        n_inter = max(int(inter_row.sum()), 1)
-        params = dict(
-            seed=self.seed, index=int(index), yaw_deg=yaw_deg, n_plants=len(plants), **counts,
-            n_weeds=len(weeds),
-            weed_cover=float(weed_area) / n_inter, shade=shade, flare=flare,
-        )
-        return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
+    def drive(self, lateral_m, speed_m_s: float, fps: float, seconds: float, **options):
+        """A video of one consistent field seen from the moving camera (section 3.6).
+
+        See :func:`rowlib.twin.drive.drive`, which this calls with ``self``:
+        the arguments and the returned :class:`~rowlib.twin.drive.TwinDrive`
+        are documented there.
+        """
+        from .drive import drive
+
+        return drive(self, lateral_m, speed_m_s, fps, seconds, **options)
 
     def crop_tint(self):
         """Target tint (a*, b*) a user would pick on this field (section 2.1).
@@ -545,10 +581,28 @@ class FieldTwin:
 
     def _plant_items(self, rng, offset_m, tan_yaw):
         crop = self.crop
-        s, p = crop.row_spacing_m, crop.plant_spacing_m
         y0 = max(0.05, self._y_near - crop.plant_height_m)
         y1 = self._y_far + 0.05
-        kmax = int(math.ceil((self._x_max + abs(offset_m) + abs(tan_yaw) * 3.0) / s)) + 1
+        kmax = int(math.ceil((self._x_max + abs(offset_m) + abs(tan_yaw) * 3.0) / crop.row_spacing_m)) + 1
+        xs, ys, h_m, w_m, idx, counts = self._plant_layout(rng, offset_m, tan_yaw, y0, y1, kmax)
+        items = self._items(rng, xs, ys, h_m, w_m, self._plants, idx, label=1)
+        return items, counts
+
+    def _plant_layout(self, rng, offset_m, tan_yaw, y0, y1, kmax):
+        """Crop plants of rows ``-kmax .. kmax - 1`` between ground ``y0`` and ``y1``: where, how big, which sprite.
+
+        Returns
+        -------
+        xs, ys, h_m, w_m : float ndarrays
+            Ground position of each plant's centre (metres) and its length along
+            the row and width across (metres).
+        idx : int ndarray
+            Index of each plant's sprite.
+        counts : dict
+            ``n_positions``, ``n_missing``, ``n_double``.
+        """
+        crop = self.crop
+        s, p = crop.row_spacing_m, crop.plant_spacing_m
         xs_all, ys_all = [], []
         n_missing = n_double = n_positions = 0
         for k in range(-kmax, kmax):
@@ -574,11 +628,29 @@ class FieldTwin:
         # much wider than the average this sprite is (its own shape is kept)
         h_m = crop.plant_height_m * size
         w_m = crop.plant_width_m * size * aspect / self._plant_mean_aspect
-        items = self._items(rng, xs, ys, h_m, w_m, self._plants, idx, label=1)
-        return items, dict(n_positions=n_positions, n_missing=n_missing, n_double=n_double)
+        return xs, ys, h_m, w_m, idx, dict(n_positions=n_positions, n_missing=n_missing, n_double=n_double)
 
     def _items(self, rng, xs, ys, h_m, w_m, sprites, idx, label):
-        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint)."""
+        """Billboards at ground (xs, ys), their rotation, flip and tint drawn from ``rng`` (see :meth:`_billboards`)."""
+        n = xs.size
+        if n == 0:
+            return []
+        angle, flip, tint = self._looks(rng, n, label)
+        return self._billboards(xs, ys, h_m, w_m, sprites, idx, label, angle, flip, tint)
+
+    def _looks(self, rng, n, label):
+        """Rotation (degrees), flip and colour tint of ``n`` billboards of ``label`` (1 crop, 2 weed)."""
+        rotation = self.plant_rotation_deg if label == 1 else _WEED_ROTATION_DEG
+        angle = rng.uniform(-rotation, rotation, n)
+        flip = rng.random(n) < 0.5
+        tint = rng.uniform(0.9, 1.1, (n, 3)) * rng.uniform(0.88, 1.12, (n, 1))
+        return angle, flip, tint
+
+    def _billboards(self, xs, ys, h_m, w_m, sprites, idx, label, angle, flip, tint):
+        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint).
+
+        Only those that reach the canvas are returned.
+        """
         n = xs.size
         if n == 0:
             return []
@@ -601,10 +673,6 @@ class FieldTwin:
             ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
             ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
         h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
-        rotation = self.plant_rotation_deg if label == 1 else _WEED_ROTATION_DEG
-        angle = rng.uniform(-rotation, rotation, n)
-        flip = rng.random(n) < 0.5
-        tint = rng.uniform(0.9, 1.1, (n, 3)) * rng.uniform(0.88, 1.12, (n, 1))
         ch, cw = self._canvas_size
         ok = (np.isfinite(ub) & np.isfinite(vt) & np.isfinite(ul) & np.isfinite(ur)
               & (h_px >= 1.0) & (w_px >= 1.0)
