@@ -51,3 +51,16 @@ def test_closed_loop_is_deterministic_on_a_tiny_case():
         assert a.variants[name]["metrics"] == b.variants[name]["metrics"]
         assert a.variants[name]["tools_fine"].tobytes() == b.variants[name]["tools_fine"].tobytes()
     assert a.variants["none"]["metrics"] != a.variants["both"]["metrics"]
+
+
+def test_step_delay_of_the_iir_filter_is_its_ramp_lag():
+    from rowlib.study.closed_loop import step_delay_s
+    from rowlib.temporal import OffsetFilter, iir_ramp_lag_s
+
+    dt, alpha = 0.1, 0.3
+    t = np.arange(200) * dt
+    z = np.where(t >= 1.0, 0.05, 0.0)
+    f = OffsetFilter(dt, model="iir", alpha=alpha, min_confidence=0.0)
+    out = [f.update(v, 1.0).offset_m for v in z]
+    got = step_delay_s(t, out, step_t_s=1.0, before=0.0, after=0.05)
+    assert got == pytest.approx(iir_ramp_lag_s(alpha, dt), rel=1e-6)

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from rowlib import Camera, Crop
+from rowlib import Crop
 from rowlib.twin import FieldTwin
 from rowlib.twin.drive import Anomaly, ground_motion_map
 
@@ -73,7 +73,6 @@ def test_anomalies_are_in_the_field(cam):
     x, y = d.plants_m.T
     assert not np.any((y >= gap.start_m) & (y < gap.end_m))
     assert not np.any((y >= headland.start_m) & (y < headland.end_m))
-    s = twin.crop.row_spacing_m
     near_line = twin.crop.distance_to_rows_m(x) < 0.03
     in_rot = (y >= rotated.start_m) & (y < rotated.end_m)
     assert in_rot.sum() > 100

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rowlib import Camera, Crop, Guidance
+from rowlib import Crop, Guidance
 from rowlib.measurement import Measurement
 from rowlib.temporal import MaskAverager, OffsetFilter, TemporalGuidance, iir_ramp_lag_s
 

@@ -35,7 +35,8 @@ from ..measurement import Measurement
 from ..temporal import MaskAverager, OffsetFilter
 
 __all__ = ["VARIANTS", "TOLERANCE_M", "tractor_drift", "side_shift", "tracking_metrics", "measure_masks",
-           "controller_commands", "DriveRun", "run_drive", "step_lag_s"]
+           "controller_commands", "DriveRun", "run_drive", "step_lag_s", "drift_case", "metrics_records", "step_delay_s",
+           "anomaly_records"]
 
 #: The controller variants: (name, averaged masks?, offset filter?).
 VARIANTS = (("none", False, False), ("mask", True, False), ("filter", False, True), ("both", True, True))
@@ -232,3 +233,93 @@ def step_lag_s(t_s, response, *, step_t_s: float, before: float, after: float, l
     sign = 1.0 if after >= before else -1.0
     past = np.flatnonzero((t_s >= step_t_s) & (sign * (response - threshold) >= 0))
     return float(t_s[past[0]] - step_t_s) if past.size else float("nan")
+
+
+def drift_case(twin, guidance, *, speed_m_s: float, fps: float, seconds: float, drift=None, substeps: int = 10,
+               anomalies=(), kinematic_yaw: bool = True, index: int = 0, **run_options):
+    """Film one drive of ``twin`` with the tractor drifting and run the controller variants on it.
+
+    Parameters
+    ----------
+    twin : FieldTwin
+    guidance : Guidance
+    speed_m_s, fps, seconds : float
+        The drive (:meth:`FieldTwin.drive`).
+    drift : dict or callable, optional
+        :func:`tractor_drift` options, or a function of time (seconds ->
+        metres) giving the rows' offset seen from the tractor.
+    substeps : int
+        Simulation steps per frame (the side shift's time step), >= 1.
+    anomalies, kinematic_yaw, index
+        Passed to :meth:`FieldTwin.drive`.
+    **run_options
+        Passed to :func:`run_drive`.
+
+    Returns
+    -------
+    drive : TwinDrive
+    run : DriveRun
+    """
+    substeps = check_int(substeps, "substeps", 1)
+    n_fine = int(round(check_positive(fps, "fps") * check_positive(seconds, "seconds"))) * substeps
+    t_fine = np.arange(n_fine) / (fps * substeps)
+    if callable(drift):
+        rows_fine = np.array([float(drift(t)) for t in t_fine])
+    else:
+        rows_fine = tractor_drift(t_fine, **({} if drift is None else dict(drift)))
+    drive = twin.drive(rows_fine[::substeps], speed_m_s, fps, seconds, anomalies=anomalies,
+                       kinematic_yaw=kinematic_yaw, index=index)
+    return drive, run_drive(drive, guidance, rows_fine, t_fine, **run_options)
+
+
+def metrics_records(run: DriveRun, **labels) -> list:
+    """One dict per variant of ``run``: ``labels``, the variant, its metrics in millimetres and shares."""
+    out = []
+    for name, v in run.variants.items():
+        m = v["metrics"]
+        out.append(dict(labels, variant=name, rms_mm=1e3 * m["rms_m"], max_mm=1e3 * m["max_m"],
+                        within_25mm=m["within"], rejected=m["rejected"]))
+    return out
+
+
+def anomaly_records(run: DriveRun, **labels) -> list:
+    """Per anomaly kind and variant: frames held, the measurement's error there, and how far the tools moved.
+
+    ``tools_move_mm``: the largest distance of the tools from where they were
+    when the stretch began (a controller that holds moves them little, one
+    that follows the anomaly's measurements moves them by its errors);
+    ``rows_move_mm``: the same for the rows (what following would ask).
+    """
+    out = []
+    sub = len(run.t_fine_s) // len(run.t_s)
+    for kind in sorted(set(run.anomaly) - {""}):
+        frames = np.flatnonzero(run.anomaly == kind)
+        fine = np.concatenate([np.arange(i * sub, (i + 1) * sub) for i in frames])
+        start = frames[0] * sub
+        z1, _ = run.measured[1]
+        for name, v in run.variants.items():
+            tools = v["tools_fine"]
+            out.append(dict(labels, anomaly=kind, variant=name, frames=int(frames.size),
+                            held=float(np.mean(v["holding"][frames])),
+                            measured_error_mm=1e3 * float(np.mean(np.abs(z1[frames] - run.rows_m[frames]))),
+                            tools_move_mm=1e3 * float(np.max(np.abs(tools[fine] - tools[start]))),
+                            rows_move_mm=1e3 * float(np.max(np.abs(run.rows_fine_m[fine] - run.rows_fine_m[start]))),
+                            tools_error_rms_mm=1e3 * float(np.sqrt(np.mean((run.rows_fine_m[fine] - tools[fine]) ** 2)))))
+    return out
+
+
+def step_delay_s(t_s, response, *, step_t_s: float, before: float, after: float) -> float:
+    """Mean delay of a step response, seconds: the area between the step and ``response``, over the step.
+
+    Each sample is held until the next (the response of a sampled
+    controller). For a linear filter this is its lag behind a ramp: the
+    first-order IIR filter gives ``dt (1 - alpha) / alpha``
+    (:func:`rowlib.temporal.iir_ramp_lag_s`), a filter that overshoots can
+    give less than its 50 % lag, and zero or less.
+    """
+    t_s, response = np.asarray(t_s, float), np.asarray(response, float)
+    if after == before:
+        raise ValueError("after must differ from before")
+    dt = np.diff(np.append(t_s, t_s[-1] + (t_s[-1] - t_s[-2] if t_s.size > 1 else 0.0)))
+    keep = t_s >= step_t_s
+    return float(np.sum((1.0 - (response[keep] - before) / (after - before)) * dt[keep]))
