@@ -175,6 +175,18 @@ def code_fingerprint() -> str:
 
 
 @lru_cache(maxsize=16)
+def _row_width_m(camera: Camera, crop: Crop, config: TwinConfig) -> float:
+    """:meth:`FieldTwin.row_width_m` of a twin, measured once per process for every condition of a crop.
+
+    Its calibration frames have no weeds, missing plants, yaw or shade, so the
+    six conditions of a crop share them: the key drops those settings.
+    """
+    calibration = dataclasses.replace(config, weed_cover=0.0, missing=0.0, double=0.0, vp_noise_deg=0.0,
+                                      shading=False)
+    return FieldTwin(camera, crop, calibration).row_width_m()
+
+
+@lru_cache(maxsize=16)
 def _setup(sweep: Sweep):
     """Twin, target tint and algorithms of a sweep (built once per process)."""
     camera = Camera.paper().resized(sweep.size)
@@ -182,7 +194,7 @@ def _setup(sweep: Sweep):
         camera = camera.with_distortion(sweep.lens_dist)
     crop = sweep.crop_model()
     twin = FieldTwin(camera, crop, sweep.twin_config())
-    row_width_m = twin.row_width_m() if twin.plants == "flat" else None
+    row_width_m = _row_width_m(camera, crop, twin.config) if twin.plants == "flat" else None
     algorithms = [(v, make_algorithm(v, camera, crop, twin.plants, row_width_m)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms
 
