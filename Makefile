@@ -15,7 +15,7 @@ NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
 
 .DEFAULT_GOAL := help
-.PHONY: help env plants samples figures test check whatif bench clean
+.PHONY: help env plants samples scenes tune figures test check whatif bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-zA-Z_-]*:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 12
@@ -35,6 +35,12 @@ plants: $(STAMP)  ## regenerate the procedural plant and weed sprites in data/pl
 
 samples: $(STAMP)  ## regenerate the sample frames of data/samples/ (the README's quick start)
 	$(PY) -m rowlib.twin.samples data/samples
+
+scenes: $(STAMP)  ## render 500 CRBD-like twin scenes with ground truth into results/scenes/ (seeded, ~10 min)
+	$(PY) -m rowlib.study.scenes results/scenes --n 500 --seed 0 --overwrite
+
+tune: $(STAMP)  ## tune the self-calibrating method on the twin scenes, cross-validate on CRBD's tuning split: results/tables/tuning_*.csv
+	$(PY) -m rowlib.study.tuning results/scenes
 
 figures: $(STAMP)  ## execute every notebook, then write results/README.md; one row per run in results/runs.csv
 	@$(if $(DRYRUN),,$(RUNLOG) figures -- )$(MAKE) --no-print-directory results/README.md

@@ -70,6 +70,7 @@ __all__ = [
     "read_image",
     "ground_truth_path",
     "read_ground_truth",
+    "write_ground_truth",
     "ground_truth_horizon",
     "HORIZON_MARGIN_PX",
     "check_ground_truth",
@@ -310,6 +311,35 @@ def read_ground_truth(path, *, height_px: int = IMAGE_SIZE[0]) -> GroundTruth:
         raise CrbdError(f"ground truth path={str(path)!r}: line {bad[0] + 1}: the row spacing d_v must be > 0, "
                         f"got {a[bad[0], 1]}")
     return GroundTruth(v0=height_px - len(a), c_px=a[:, 0].copy(), d_px=a[:, 1].copy())
+
+
+def write_ground_truth(path, gt: GroundTruth, *, height_px: int = IMAGE_SIZE[0]) -> None:
+    """Write ``gt`` as a CRBD ``.crp`` file, atomically.
+
+    One line ``c_v<TAB>d_v`` per image row v = v0 .. H-1 (six decimals), so
+    that :func:`read_ground_truth` reads the same ground truth back (to
+    1e-6 px). The text goes to a temporary file that then replaces ``path``.
+
+    Raises
+    ------
+    ValueError
+        If ``c_px`` and ``d_px`` differ in length, do not end on the image's
+        bottom row (``v0 + len(c_px) != height_px``), hold a number that is
+        not finite or a spacing that is not > 0.
+    """
+    c = np.asarray(gt.c_px, float).ravel()
+    d = np.asarray(gt.d_px, float).ravel()
+    if c.shape != d.shape or c.size == 0:
+        raise ValueError(f"gt.c_px and gt.d_px must be non-empty and of one length, got {c.size} and {d.size}")
+    if gt.v0 < 0 or gt.v0 + c.size != int(height_px):
+        raise ValueError(f"ground truth must end on the image's bottom row (cover rows v0..{int(height_px) - 1}): "
+                         f"got v0={gt.v0} and {c.size} lines for height_px={height_px}")
+    if not (np.isfinite(c).all() and np.isfinite(d).all()):
+        raise ValueError("gt.c_px and gt.d_px must be finite everywhere")
+    if (d <= 0).any():
+        raise ValueError(f"gt.d_px must be > 0 everywhere, got min(d_px)={d.min()}")
+    text = "".join(f"{a:.6f}\t{b:.6f}\n" for a, b in zip(c, d))
+    atomic_write(Path(path), lambda tmp: tmp.write_text(text))
 
 
 def ground_truth_horizon(gt: GroundTruth) -> float:
@@ -567,8 +597,16 @@ def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, me
     return mask
 
 
-def fit_image(rgb, **fit_kwargs) -> tuple[RowFit, np.ndarray]:
+def fit_image(rgb, *, segment_kwargs=None, **fit_kwargs) -> tuple[RowFit, np.ndarray]:
     """Segment a real image and fit its rows with :func:`rowlib.selfcal.fit_rows`.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+    segment_kwargs : dict, optional
+        Options of :func:`segment_crbd` (its defaults when omitted).
+    **fit_kwargs
+        Options of :func:`rowlib.selfcal.fit_rows`.
 
     Returns
     -------
@@ -576,7 +614,7 @@ def fit_image(rgb, **fit_kwargs) -> tuple[RowFit, np.ndarray]:
     mask : (H, W) bool ndarray
         The vegetation mask that was fitted.
     """
-    mask = segment_crbd(rgb)
+    mask = segment_crbd(rgb, **(segment_kwargs or {}))
     return fit_rows(mask, **fit_kwargs), mask
 
 
@@ -592,15 +630,16 @@ def rows_from_fit(fit: RowFit, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:
     return np.stack([fit.row_x(v, i) for i in (-1, 0, 1)], axis=1)
 
 
-def predict_rows(rgb, **fit_kwargs) -> tuple[np.ndarray, RowFit]:
-    """Rows of a real image in TMGEM's format, and the fit they come from.
+def predict_rows(rgb, *, segment_kwargs=None, **fit_kwargs) -> tuple[np.ndarray, RowFit]:
+    """Rows of a real image in TMGEM's format, and the fit they come from
+    (options as :func:`fit_image`).
 
     Returns
     -------
     rows_x : (H, 3) float ndarray
     fit : RowFit
     """
-    fit, _ = fit_image(rgb, **fit_kwargs)
+    fit, _ = fit_image(rgb, segment_kwargs=segment_kwargs, **fit_kwargs)
     return rows_from_fit(fit, rgb.shape[0]), fit
 
 
@@ -968,7 +1007,7 @@ def plant_fraction(rgb) -> float:
     return float(segment_index(excess_green(rgb)).mean())
 
 
-def evaluate(crbd_dir=None, *, progress=None, **fit_kwargs):
+def evaluate(crbd_dir=None, *, progress=None, segment_kwargs=None, **fit_kwargs):
     """Run the method on every image of a CRBD folder and score it.
 
     Parameters
@@ -978,6 +1017,8 @@ def evaluate(crbd_dir=None, *, progress=None, **fit_kwargs):
         ``classification.tsv`` (default :data:`DEFAULT_CRBD_DIR`).
     progress : callable, optional
         Called as ``progress(number)`` after each image.
+    segment_kwargs : dict, optional
+        Options of :func:`segment_crbd`.
     **fit_kwargs
         Options of :func:`rowlib.selfcal.fit_rows`.
 
@@ -1002,7 +1043,7 @@ def evaluate(crbd_dir=None, *, progress=None, **fit_kwargs):
     for n, path in images.items():
         rgb = read_image(path)
         t0 = time.perf_counter()
-        fit, _ = fit_image(rgb, **fit_kwargs)
+        fit, _ = fit_image(rgb, segment_kwargs=segment_kwargs, **fit_kwargs)
         dt = time.perf_counter() - t0
         gt = read_ground_truth(ground_truth_path(root / "GT", n), height_px=rgb.shape[0])
         tmg = root / "TMGEM" / f"crop_row_{n:03d}.tmg"

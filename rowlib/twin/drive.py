@@ -380,6 +380,9 @@ def drive(twin, lateral_m, speed_m_s: float, fps: float, seconds: float, *, inde
     >>> d.frames.shape, [round(float(o), 3) for o in d.offset_m]
     ((3, 240, 320, 3), [0.0, 0.003, 0.006])
     """
+    if twin.row_curvature_per_m:
+        raise ValueError("drive films straight rows only: got a twin with "
+                         f"row_curvature_per_m={twin.row_curvature_per_m!r} (use render for curved rows)")
     speed_m_s = check_positive(speed_m_s, "speed_m_s")
     fps = check_positive(fps, "fps")
     seconds = check_positive(seconds, "seconds")

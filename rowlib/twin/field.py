@@ -150,6 +150,13 @@ def _check_bool(value, name: str) -> bool:
     return bool(value)
 
 
+def _check_abs_at_most(value, name: str, bound: float) -> float:
+    value = check_finite(value, name)
+    if abs(value) > bound:
+        raise ValueError(f"{name} must be in [-{bound:g}, {bound:g}], got {name}={value!r}")
+    return value
+
+
 def _optional(check):
     return lambda value, name: None if value is None else check(value, name)
 
@@ -178,6 +185,13 @@ class TwinConfig:
     vp_noise_deg : float
         The rows' direction (and so the vanishing point) is yawed by an angle
         drawn uniformly in ``[-vp_noise_deg, vp_noise_deg]``, in [0, 45).
+    row_curvature_per_m : float
+        Curved rows: each sowing line bends sideways by
+        ``row_curvature_per_m * (Y - Y_pivot)**2`` metres at ground distance
+        ``Y`` (``Y_pivot`` as for the yaw), so that the rows stay parallel
+        and the offset is still their lateral position at the pivot; 1/m,
+        finite, |value| <= 1 (0: straight rows, the paper's twin). Not in
+        the paper: CRBD's real rows are mostly curved.
     yaw_pivot_m : float or None
         Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of
         the point the rows yaw about, where the offset is defined; None: the
@@ -214,6 +228,7 @@ class TwinConfig:
     missing: float = _setting(0.05, "fraction of the sowing positions", "[0, 1]", check_fraction)
     double: float = _setting(0.0, "fraction of the plants", "[0, 1]", check_fraction)
     vp_noise_deg: float = _setting(5.0, "deg", "[0, 45)", lambda v, n: check_below(v, n, 0.0, 45.0))
+    row_curvature_per_m: float = _setting(0.0, "1/m", "[-1, 1]", lambda v, n: _check_abs_at_most(v, n, 1.0))
     yaw_pivot_m: float | None = _setting(None, "m", ">= 0, or None: the image centre's ground point",
                                          _optional(check_non_negative))
     plant_dither_m: float = _setting(PLANT_DITHER_M, "m", ">= 0", check_non_negative)
@@ -355,6 +370,17 @@ class FieldTwin:
         self._y_near = float(np.nanmin(np.where(valid, Y, np.nan)))
         self._x_max = float(np.nanmax(np.abs(np.where(valid, X, np.nan))))
 
+    def _lateral_m(self, Y, tan_yaw):
+        """Sideways position of the sowing lines at ground distance ``Y``
+        relative to their position at the pivot: the yaw, and the bend of
+        ``row_curvature_per_m`` (added only when it is not 0, so that
+        straight-row frames keep their bytes)."""
+        dy = Y - self._pivot_y
+        lateral = tan_yaw * dy
+        if self.row_curvature_per_m:
+            lateral = lateral + self.row_curvature_per_m * dy * dy
+        return lateral
+
     def _project(self, X, Y, Z):
         u, v = self.camera.ground_to_image(X, Y, Z, distorted=False)
         return u + self._margin[0], v + self._margin[1]
@@ -411,6 +437,9 @@ class FieldTwin:
         the pivot undone, compared with half the plant width.
         """
         row_x = self._ground_X - np.float32(offset_m) - np.float32(tan_yaw) * (self._ground_Y - np.float32(self._pivot_y))
+        if self.row_curvature_per_m:
+            dy = self._ground_Y - np.float32(self._pivot_y)
+            row_x = row_x - np.float32(self.row_curvature_per_m) * dy * dy
         dist_row = self.crop.distance_to_rows_m(row_x)
         return np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
 
@@ -516,6 +545,19 @@ class FieldTwin:
             for k in range(per_offset):
                 yield self.render(float(off), index=k)
 
+    def sowing_line_x_m(self, k: int, y_m, offset_m: float, yaw_deg: float = 0.0) -> np.ndarray:
+        """Ground X (metres) of sowing line ``k`` at ground distances ``y_m``.
+
+        Line k lies at ``X = offset_m + (k + 1/2) row_spacing_m`` at the
+        pivot (k = -1 and 0 either side of the camera at offset 0), turned
+        by the yaw and bent by ``row_curvature_per_m``: the lines the
+        plants of :meth:`render` are sown on (a frame's yaw is
+        ``frame.params["yaw_deg"]``).
+        """
+        y_m = np.asarray(y_m, float)
+        return offset_m + (int(k) + 0.5) * self.crop.row_spacing_m + self._lateral_m(
+            y_m, math.tan(math.radians(yaw_deg)))
+
     def row_lines(self, offset_m: float, yaw_deg: float = 0.0, *, n_points: int = 50):
         """Ground-truth sowing lines projected into the captured image.
 
@@ -525,13 +567,13 @@ class FieldTwin:
             (u, v) pixel polylines, one per row crossing the view.
         """
         ys = np.linspace(self._y_near, self._y_far, n_points)
-        tan_yaw = math.tan(math.radians(yaw_deg))
         s = self.crop.row_spacing_m
-        kmax = int(math.ceil((self._x_max + abs(offset_m)) / s)) + 1
+        bend_m = abs(self.row_curvature_per_m) * max(self._y_far - self._pivot_y, self._pivot_y) ** 2
+        kmax = int(math.ceil((self._x_max + abs(offset_m) + bend_m) / s)) + 1
         out = []
         h, w = self.camera.size
         for k in range(-kmax, kmax):
-            X = offset_m + (k + 0.5) * s + tan_yaw * (ys - self._pivot_y)
+            X = self.sowing_line_x_m(k, ys, offset_m, yaw_deg)
             u, v = self.camera.ground_to_image(X, ys, distorted=self.distorted)
             keep = (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
             if keep.sum() >= 2:
@@ -561,7 +603,7 @@ class FieldTwin:
         offset_m = check_finite(offset_m, "offset_m")
         yaw_deg = check_finite(yaw_deg, "yaw_deg")
         X, Y = self._captured_ground
-        x = X - offset_m - math.tan(math.radians(yaw_deg)) * (Y - self._pivot_y)
+        x = X - offset_m - self._lateral_m(Y, math.tan(math.radians(yaw_deg)))
         # sowing lines at x = (k + 1/2) s: x / s - 1/2 is an integer there
         return np.mod(x / self.crop.row_spacing_m, 1.0) - 0.5
 
@@ -583,7 +625,8 @@ class FieldTwin:
         crop = self.crop
         y0 = max(0.05, self._y_near - crop.plant_height_m)
         y1 = self._y_far + 0.05
-        kmax = int(math.ceil((self._x_max + abs(offset_m) + abs(tan_yaw) * 3.0) / crop.row_spacing_m)) + 1
+        bend_m = abs(self.row_curvature_per_m) * max(self._y_far - self._pivot_y, self._pivot_y) ** 2
+        kmax = int(math.ceil((self._x_max + abs(offset_m) + abs(tan_yaw) * 3.0 + bend_m) / crop.row_spacing_m)) + 1
         xs, ys, h_m, w_m, idx, counts = self._plant_layout(rng, offset_m, tan_yaw, y0, y1, kmax)
         items = self._items(rng, xs, ys, h_m, w_m, self._plants, idx, label=1)
         return items, counts
@@ -613,7 +656,7 @@ class FieldTwin:
                 continue
             n_positions += n
             ys = ys + rng.normal(0, 0.12 * p, n)  # in-row dither
-            xs = offset_m + (k + 0.5) * s + tan_yaw * (ys - self._pivot_y) + rng.normal(0, self.plant_dither_m, n)
+            xs = offset_m + (k + 0.5) * s + self._lateral_m(ys, tan_yaw) + rng.normal(0, self.plant_dither_m, n)
             keep = rng.random(n) >= self.missing
             n_missing += int((~keep).sum())
             dbl = (rng.random(n) < self.double) & keep
@@ -698,7 +741,7 @@ class FieldTwin:
             # across: anywhere in the inter-row band, measured from the row line
             across = rng.uniform(wid / 2, s - wid / 2, batch)
             rows = rng.integers(-6, 6, batch)
-            xs = offset_m + rows * s + 0.5 * s + across + tan_yaw * (ys - self._pivot_y)
+            xs = offset_m + rows * s + 0.5 * s + across + self._lateral_m(ys, tan_yaw)
             low, high = self.weed_diameter_m
             w_m = low + (high - low) * rng.random(batch) ** 2  # ground diameter of the weed, most of them small
             idx = rng.integers(len(self._weeds), size=batch)
