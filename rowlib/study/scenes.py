@@ -37,7 +37,10 @@ the central row (the sowing line nearest the image centre on the bottom row,
 the same line on every image row) and its two neighbours, projected through
 the camera with its lens distortion, ``c_v = x_0 - 160`` and
 ``d_v = (x_1 - x_-1) / 2``; with a distorted lens the outer rows deviate
-slightly from equal spacing (the central row stays exact). Pixel-centre
+slightly from equal spacing (the central row stays exact). A drawn bend that
+takes the central row out of the view (the camera looks along the rows) is
+halved until the row stays in (``row_curvature_per_m`` in ``kinds.csv`` is
+the one rendered). Pixel-centre
 coordinates, as the predictions of :func:`rowlib.study.crbd.rows_from_fit`.
 
 Not in the scenes: camera roll, uneven ground, standing plants (the twin's
@@ -126,7 +129,7 @@ def draw_scene(number: int, *, seed: int = 0) -> dict:
     crop = "soybean" if rng.random() < 0.5 else "maize"
     fov_h = u(45.0, 68.0)
     fov_v = math.degrees(2 * math.atan(0.75 * math.tan(math.radians(fov_h / 2))))  # square pixels, 4:3
-    tilt = u(max(30.0, fov_v / 2 + _MIN_TOP_RAY_DEG), 62.0)
+    tilt = u(max(30.0, fov_v / 2 + _MIN_TOP_RAY_DEG), min(62.0, 85.0 - fov_v / 2))  # no sky, no nadir
     p = dict(
         image=number, kind=kind, crop_sprites=crop,
         camera_height_m=u(0.9, 1.9), tilt_deg=tilt, fov_h_deg=fov_h, fov_v_deg=fov_v, lens_k1=u(-0.15, 0.0),
@@ -214,17 +217,28 @@ def scene_ground_truth(twin: FieldTwin, offset_m: float, yaw_deg: float, *, v0: 
     if v0 >= h:
         raise ValueError(f"v0 must be in [0, {h}), got v0={v0}")
     cam = twin.camera
-    # ground distances from below the bottom row to beyond the top row
-    _, y_bottom = cam.image_to_ground(np.array([(w - 1) / 2]), np.array([h - 1.0]), distorted=twin.distorted)
     _, y_top = cam.image_to_ground(np.array([0.0, w - 1.0]), np.array([0.0, 0.0]), distorted=twin.distorted)
-    if not (np.isfinite(y_bottom).all() and np.isfinite(y_top).all()):
+    if not np.isfinite(y_top).all():
         raise ValueError("the view holds the horizon: the rows' ground truth needs ground up to the top row")
-    ys = np.geomspace(0.5 * float(y_bottom[0]), 2.0 * float(np.max(y_top)), 4000)
+    # ground distances of the pinhole image rows from well above the top to well below the bottom
+    # (a barrel lens sees beyond the pinhole frame), evenly in the image
+    v_pin = np.linspace(-0.25 * h, 1.25 * h, 6000)
+    _, ys = cam.image_to_ground(np.full_like(v_pin, cam.cx), v_pin, distorted=False)
+    ys = ys[np.isfinite(ys) & (ys < 2.0 * float(np.max(y_top)))]
     v_img = np.arange(v0, h, dtype=float)
+    # where the lens model folds back (d(r (1 + k1 r^2 + k2 r^4)) / dr = 0), points are not imaged
+    k1, k2 = cam.dist[0], cam.dist[1]
+    r2 = np.linspace(0.0, 16.0, 16001)
+    slope = 1 + 3 * k1 * r2 + 5 * k2 * r2 * r2
+    r2_max = 0.9 * float(r2[np.argmax(slope <= 0)]) if twin.distorted and (slope <= 0).any() else 4.0
+    r2_max = min(r2_max, 4.0)  # within about 63 degrees of the optical axis
 
     def x_on_rows(k):
-        u, v = cam.ground_to_image(twin.sowing_line_x_m(k, ys, offset_m, yaw_deg), ys, distorted=twin.distorted)
-        ok = np.isfinite(u) & np.isfinite(v)
+        X = twin.sowing_line_x_m(k, ys, offset_m, yaw_deg)
+        u_pin, v_pin_k = cam.ground_to_image(X, ys, distorted=False)
+        r2_k = ((u_pin - cam.cx) / cam.fx) ** 2 + ((v_pin_k - cam.cy) / cam.fy) ** 2
+        u, v = cam.ground_to_image(X, ys, distorted=twin.distorted)
+        ok = np.isfinite(u) & np.isfinite(v) & (r2_k < r2_max)
         u, v = u[ok], v[ok]
         order = np.argsort(v)
         u, v = u[order], v[order]
@@ -335,9 +349,19 @@ def render_scene(number: int, *, seed: int = 0) -> Scene:
     scene : Scene
     """
     p = draw_scene(number, seed=seed)
-    twin = _twin(p)
-    frame = twin.render(p["offset_m"], index=number)
-    p["yaw_deg"] = float(frame.params["yaw_deg"])
+    # A bend that takes the central row out of the view (the camera looks along the rows) is halved
+    # until it stays in; the yaw is the render's first draw, the same for every curvature.
+    for _ in range(6):
+        twin = _twin(p)
+        frame = twin.render(p["offset_m"], index=number)
+        p["yaw_deg"] = float(frame.params["yaw_deg"])
+        try:
+            x0 = scene_ground_truth(twin, p["offset_m"], p["yaw_deg"]).row_x(0)
+            if 0 <= x0.min() and x0.max() <= IMAGE_SIZE[1] - 1:
+                break
+        except ValueError:
+            pass
+        p["row_curvature_per_m"] /= 2
     rng = _rng(seed, number, 1)
     rgb = frame.rgb.astype(np.float32)
     v0 = _apply_kind(rgb, frame.mask_crop | frame.mask_weed, twin, p, rng)
