@@ -698,7 +698,7 @@ def fit_rows(
     vp_height=(0.9, 2.2),
     band_ratios=(0.05, 0.1, 0.2),
     outer_weight=0.5,
-    n_rows=5,
+    n_rows=7,
     coarse_band_ratio=0.2,
     confidence_band_ratio=0.25,
     curvature=True,
@@ -739,7 +739,8 @@ def fit_rows(
         three central rows are the ones to place exactly.
     n_rows : int
         Rows in the template of the geometry search (odd, centred); the
-        confidence uses every row in the image.
+        confidence uses every row in the image. The default, 7, was chosen
+        on the twin's CRBD-like scenes (``make tune``; 5 before).
     coarse_band_ratio : float
         Band half-width (fraction of the spacing) of the coarse grid, in (0, 0.5).
     confidence_band_ratio : float

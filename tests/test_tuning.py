@@ -50,6 +50,8 @@ def test_threshold_rejects_the_failures_it_can_tell():
     assert tuning.choose_threshold(conf, np.full(7, 0.9)) == 0.0      # nothing to gain: keep all
     rep = tuning.confidence_report(conf, crda, 0.6)
     assert rep["rejected_share"] == pytest.approx(3 / 7) and rep["failures_kept"] == 1
+    # a stricter failure level: keeping 0.9 and 0.3 (confidence 0.6, 0.7) no longer pays
+    assert tuning.choose_threshold(conf, crda, fail_crda=0.8) == 0.8
     assert rep["spearman_rho"] > 0.8
 
 
@@ -69,7 +71,7 @@ def test_coordinate_search_is_bounded_and_finds_a_separable_optimum(monkeypatch)
     assert len({tuple(sorted(c.items())) for c in calls}) == len(calls)        # nothing scored twice
 
 
-def test_defaults_cover_the_grid():
-    assert set(tuning.defaults()) == set(tuning.GRID)
+def test_the_start_and_the_defaults_cover_the_grid():
+    assert set(tuning.defaults()) == set(tuning.GRID) == set(tuning.START)
     for name, values in tuning.GRID.items():
-        assert tuning.defaults()[name] in values
+        assert tuning.START[name] in values and tuning.defaults()[name] in values

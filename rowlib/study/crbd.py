@@ -546,7 +546,7 @@ def crda(rows_x, gt: GroundTruth, *, sigma: float = 0.1, max_shift: int = 3) -> 
 # ---------------------------------------------------------------------------
 
 
-def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, median_px: int = 3) -> np.ndarray:
+def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, median_px: int = 5) -> np.ndarray:
     """Vegetation mask of a real field image: excess green above its local mean.
 
     A pixel is plant when its excess green ExG = 2g - r - b exceeds the mean
@@ -563,7 +563,7 @@ def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, me
         RGB image.
     window_fraction : float
         Width of the horizontal averaging window as a fraction of W (about
-        61 px on CRBD's 320 px: wider than a row, narrower than the field).
+        97 px on CRBD's 320 px: wider than a row, narrower than the field).
     excess : float
         Margin above the local mean, in ExG units (chromatic coordinates).
     median_px : int
@@ -572,6 +572,12 @@ def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, me
     Returns
     -------
     mask : (H, W) bool ndarray
+
+    Notes
+    -----
+    The defaults were chosen on the twin's CRBD-like scenes, never on the
+    real photographs (:mod:`rowlib.study.tuning`, ``make tune``; before it:
+    0.19, 0.03 and 3, chosen on CRBD's tuning split).
 
     Examples
     --------

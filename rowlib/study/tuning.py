@@ -7,10 +7,11 @@ the benchmark's unseen images. Here they are chosen on the twin's CRBD-like
 scenes (:mod:`rowlib.study.scenes`) instead, and the real photographs serve
 only to report, by k-fold cross-validation:
 
-1. a bounded coordinate search on the scenes over :data:`GRID` (each
-   parameter in turn over its listed values, the others held, the best value
-   kept; ``n_passes`` passes or until nothing moves). Every configuration it
-   visits is scored by the mean CRDA over the scenes;
+1. a bounded coordinate search on the scenes over :data:`GRID` from
+   :data:`START` (each parameter in turn over its listed values, the others
+   held, the best value kept; ``n_passes`` passes or until nothing moves).
+   Every configuration it visits is scored by the mean CRDA over the search
+   scenes (numbers up to ``n_search``; the others are held out);
 2. the ``n_top`` best configurations on the scenes are the candidates;
 3. k-fold cross-validation on the real split, folds fixed by image number
    (image n in fold ``n % k``): on each fold the candidate with the best mean
@@ -47,7 +48,7 @@ from .._validate import check_int
 from ..selfcal import fit_rows
 from . import crbd
 
-__all__ = ["GRID", "SEGMENT_PARAMS", "defaults", "Images", "load_images", "score_config", "coordinate_search",
+__all__ = ["GRID", "SEGMENT_PARAMS", "START", "FAIL_LEVELS", "defaults", "Images", "load_images", "score_config", "coordinate_search",
            "fold_of", "cross_validate", "choose_threshold", "threshold_utility", "confidence_report", "tune",
            "TABLE_NAMES", "read_tables", "main"]
 
@@ -55,7 +56,7 @@ __all__ = ["GRID", "SEGMENT_PARAMS", "defaults", "Images", "load_images", "score
 SEGMENT_PARAMS = ("window_fraction", "excess", "median_px")
 
 #: The search grid: each parameter with the values the coordinate search tries
-#: (the default among them). Parameters left out: ``confidence_band_ratio``
+#: (the :data:`START` value among them). Parameters left out: ``confidence_band_ratio``
 #: (it changes the confidence only, not the rows), ``curvature`` (always on:
 #: CRBD's rows are mostly curved), ``n_phase`` and ``coarse_lines`` (grid
 #: resolutions), ``vp_x_fraction`` (the camera looks along the rows).
@@ -73,8 +74,18 @@ GRID = {
     "vp_height": ((0.9, 2.2), (0.7, 3.0)),
 }
 
+#: Where the search starts: the values chosen earlier while looking at CRBD's 56
+#: tuning photographs (issue 5), the defaults before this tuning. Fixed here so
+#: that ``make tune`` reproduces its tables whatever the current defaults are.
+START = dict(window_fraction=0.19, excess=0.03, median_px=3, band_ratios=(0.05, 0.1, 0.2), outer_weight=0.5,
+             n_rows=5, coarse_band_ratio=0.2, lines=32, top_fraction=0.0, n_starts=3, vp_height=(0.9, 2.2))
+
 #: CRDA below which a fit counts as failed (the threshold's utility, see the module docstring).
 FAIL_CRDA = 0.5
+
+#: The failure levels the confidence table reports: CRDA 0.5 (rows more than
+#: half wrong) and 0.7 (an error of about 5 % of the row spacing on average).
+FAIL_LEVELS = (0.5, 0.7)
 
 
 def defaults() -> dict:
@@ -251,34 +262,34 @@ def cross_validate(crda_table, folds, *, candidates=None):
     return rows
 
 
-def threshold_utility(confidence, crda_values, t: float) -> float:
-    """Sum over the images kept by threshold ``t`` (confidence >= t) of ``CRDA - FAIL_CRDA``."""
+def threshold_utility(confidence, crda_values, t: float, *, fail_crda: float = FAIL_CRDA) -> float:
+    """Sum over the images kept by threshold ``t`` (confidence >= t) of ``CRDA - fail_crda``."""
     c, s = np.asarray(confidence, float), np.asarray(crda_values, float)
-    return float((s[c >= t] - FAIL_CRDA).sum())
+    return float((s[c >= t] - fail_crda).sum())
 
 
-def choose_threshold(confidence, crda_values) -> float:
+def choose_threshold(confidence, crda_values, *, fail_crda: float = FAIL_CRDA) -> float:
     """The rejection threshold that maximises :func:`threshold_utility` (0: keep all, when nothing gains).
 
     The candidates are 0 and every confidence observed; ties go to the lowest.
     """
     c = np.asarray(confidence, float)
     cands = np.unique(np.concatenate([[0.0], c]))
-    util = [threshold_utility(c, crda_values, t) for t in cands]
+    util = [threshold_utility(c, crda_values, t, fail_crda=fail_crda) for t in cands]
     return float(cands[int(np.argmax(util))])
 
 
-def confidence_report(confidence, crda_values, t: float) -> dict:
+def confidence_report(confidence, crda_values, t: float, *, fail_crda: float = FAIL_CRDA) -> dict:
     """Spearman's rho of confidence and CRDA, and what threshold ``t`` keeps and rejects."""
     from scipy.stats import spearmanr
 
     c, s = np.asarray(confidence, float), np.asarray(crda_values, float)
     keep = c >= t
     rho, p = spearmanr(c, s)
-    return dict(spearman_rho=float(rho), spearman_p=float(p), threshold=float(t),
+    return dict(fail_crda=float(fail_crda), spearman_rho=float(rho), spearman_p=float(p), threshold=float(t),
                 rejected_share=float(1 - keep.mean()), crda_all=float(s.mean()),
                 crda_kept=float(s[keep].mean()) if keep.any() else float("nan"),
-                failures_all=int((s < FAIL_CRDA).sum()), failures_kept=int((s[keep] < FAIL_CRDA).sum()))
+                failures_all=int((s < fail_crda).sum()), failures_kept=int((s[keep] < fail_crda).sum()))
 
 
 def _fmt(v):
@@ -300,8 +311,8 @@ def tune(scenes_dir, crbd_dir=None, *, n_search: int = 200, n_passes: int = 2, n
         scenes), ``cv`` (per fold: chosen candidate and its parameters,
         training and held-out CRDA, plus the mean), ``moved`` (each
         parameter the search moved: CRDA on scenes and real images with the
-        chosen value and with it set back to its default), ``by_kind`` (CRDA
-        per kind of scene, defaults and chosen), ``confidence`` (rank
+        chosen value and with it set back to its :data:`START` value), ``by_kind``
+        (CRDA per kind of scene, start and chosen), ``confidence`` (rank
         correlation and threshold on scenes and real images) and
         ``summary`` (the headline numbers, with times).
     """
@@ -314,8 +325,8 @@ def tune(scenes_dir, crbd_dir=None, *, n_search: int = 200, n_passes: int = 2, n
     n_search = check_int(n_search, "n_search", 1)
     search_numbers = [n for n in crbd.list_images(Path(scenes_dir) / "Images") if n <= n_search]
     searched = load_images(scenes_dir, numbers=search_numbers)
-    base = defaults()
-    best, visited = coordinate_search(searched, n_passes=n_passes, progress=progress)
+    base = dict(START)
+    best, visited = coordinate_search(searched, start=base, n_passes=n_passes, progress=progress)
     t_search = time.perf_counter() - t_start
     kinds_table = read_kinds(scenes_dir)
     others = [n for n in kinds_table.index if n > n_search]
@@ -346,6 +357,9 @@ def tune(scenes_dir, crbd_dir=None, *, n_search: int = 200, n_passes: int = 2, n
                        for r in cv_rows]).rename(columns={"chosen": "chosen_rank"})
     out_of_fold = float(np.mean([r["held_out_crda"] for r in cv_rows]))
     pooled = float(sum(r["held_out_crda"] * r["n_images"] for r in cv_rows) / len(real.numbers))
+    cv["fold"] = cv["fold"].astype(object)
+    cv.loc[len(cv)] = dict(fold="mean", n_images=len(real.numbers), held_out_crda=out_of_fold,
+                           train_crda=float(np.mean([r["train_crda"] for r in cv_rows])))
 
     # which parameters moved, and what each gains: the chosen configuration with that one set back
     # (on the searched scenes, the real images, and the held-out fold of each image under CV's choice)
@@ -359,21 +373,24 @@ def tune(scenes_dir, crbd_dir=None, *, n_search: int = 200, n_passes: int = 2, n
             continue
         back = {**best, p: base[p]}
         moved_rows.append(dict(
-            parameter=p, default=_fmt(base[p]), chosen=_fmt(v),
+            parameter=p, start=_fmt(base[p]), chosen=_fmt(v),
             search_scenes_crda_chosen=float(score_config(searched, best)[0].mean()),
-            search_scenes_crda_this_at_default=float(score_config(searched, back)[0].mean()),
+            search_scenes_crda_this_at_start=float(score_config(searched, back)[0].mean()),
             held_out_scenes_crda_chosen=float(score_config(held, best)[0].mean()),
-            held_out_scenes_crda_this_at_default=float(score_config(held, back)[0].mean()),
-            real_crda_chosen=best_real, real_crda_this_at_default=float(score_config(real, back)[0].mean())))
-    moved = pd.DataFrame(moved_rows)
+            held_out_scenes_crda_this_at_start=float(score_config(held, back)[0].mean()),
+            real_crda_chosen=best_real, real_crda_this_at_start=float(score_config(real, back)[0].mean())))
+    moved = pd.DataFrame(moved_rows, columns=[
+        "parameter", "start", "chosen", "search_scenes_crda_chosen", "search_scenes_crda_this_at_start",
+        "held_out_scenes_crda_chosen", "held_out_scenes_crda_this_at_start", "real_crda_chosen",
+        "real_crda_this_at_start"])
 
     kinds = kinds_table.loc[scene_numbers, "kind"].to_numpy()
-    by_kind = pd.DataFrame(dict(kind=kinds, default=base_scene, chosen=best_all, confidence=best_all_conf))
+    by_kind = pd.DataFrame(dict(kind=kinds, start=base_scene, chosen=best_all, confidence=best_all_conf))
     by_kind = by_kind.groupby("kind", sort=False).agg(
-        n=("chosen", "size"), crda_default=("default", "mean"), crda_chosen=("chosen", "mean"),
+        n=("chosen", "size"), crda_start=("start", "mean"), crda_chosen=("chosen", "mean"),
         median_chosen=("chosen", "median"), failed_share_chosen=("chosen", lambda s: float((s < FAIL_CRDA).mean())),
         confidence_chosen=("confidence", "mean"))
-    total = pd.DataFrame(dict(n=[len(kinds)], crda_default=[base_scene.mean()], crda_chosen=[best_all.mean()],
+    total = pd.DataFrame(dict(n=[len(kinds)], crda_start=[base_scene.mean()], crda_chosen=[best_all.mean()],
                               median_chosen=[np.median(best_all)],
                               failed_share_chosen=[float((best_all < FAIL_CRDA).mean())],
                               confidence_chosen=[best_all_conf.mean()]), index=["all"])
@@ -382,20 +399,25 @@ def tune(scenes_dir, crbd_dir=None, *, n_search: int = 200, n_passes: int = 2, n
 
     # confidence: threshold from the scenes, and per fold from the training folds
     sc_crda, sc_conf = score_config(searched, best)
-    t_scenes = choose_threshold(sc_conf, sc_crda)
     ho_crda, ho_conf = score_config(held, best)
-    conf_rows = [dict(data="search scenes", chosen_on="search scenes", **confidence_report(sc_conf, sc_crda, t_scenes)),
-                 dict(data="held-out scenes", chosen_on="search scenes", **confidence_report(ho_conf, ho_crda, t_scenes)),
-                 dict(data="real (56)", chosen_on="twin scenes",
-                      **confidence_report(real_conf[0], real_crda[:, 0], t_scenes))]
-    kept = np.zeros(len(folds), bool)
-    for f in np.unique(folds):
-        tr = folds != f
-        kept[~tr] = real_conf[0][~tr] >= choose_threshold(real_conf[0][tr], real_crda[tr, 0])
-    r = confidence_report(real_conf[0], real_crda[:, 0], 0.0)
-    r.update(threshold=float("nan"), rejected_share=float(1 - kept.mean()),
-             crda_kept=float(real_crda[kept, 0].mean()), failures_kept=int((real_crda[kept, 0] < FAIL_CRDA).sum()))
-    conf_rows.append(dict(data="real (56)", chosen_on=f"{k}-fold CV (real training folds)", **r))
+    conf_rows = []
+    for fail in FAIL_LEVELS:
+        t_scenes = choose_threshold(sc_conf, sc_crda, fail_crda=fail)
+        conf_rows += [
+            dict(data="search scenes", chosen_on="search scenes",
+                 **confidence_report(sc_conf, sc_crda, t_scenes, fail_crda=fail)),
+            dict(data="held-out scenes", chosen_on="search scenes",
+                 **confidence_report(ho_conf, ho_crda, t_scenes, fail_crda=fail)),
+            dict(data="real (56)", chosen_on="search scenes",
+                 **confidence_report(real_conf[0], real_crda[:, 0], t_scenes, fail_crda=fail))]
+        kept = np.zeros(len(folds), bool)
+        for f in np.unique(folds):
+            tr = folds != f
+            kept[~tr] = real_conf[0][~tr] >= choose_threshold(real_conf[0][tr], real_crda[tr, 0], fail_crda=fail)
+        r = confidence_report(real_conf[0], real_crda[:, 0], 0.0, fail_crda=fail)
+        r.update(threshold=float("nan"), rejected_share=float(1 - kept.mean()),
+                 crda_kept=float(real_crda[kept, 0].mean()), failures_kept=int((real_crda[kept, 0] < fail).sum()))
+        conf_rows.append(dict(data="real (56)", chosen_on=f"{k}-fold CV (real training folds)", **r))
     confidence = pd.DataFrame(conf_rows)
 
     # time per image of the chosen configuration, as crbd.evaluate measures it
@@ -409,14 +431,14 @@ def tune(scenes_dir, crbd_dir=None, *, n_search: int = 200, n_passes: int = 2, n
         cpu.append(time.process_time() - t0)
     n_s = len(searched.numbers)
     summary = pd.DataFrame([
-        dict(quantity=f"search scenes ({n_s}) mean CRDA, defaults", value=float(base_scene[:n_s].mean())),
+        dict(quantity=f"search scenes ({n_s}) mean CRDA, start (former defaults)", value=float(base_scene[:n_s].mean())),
         dict(quantity=f"search scenes ({n_s}) mean CRDA, chosen (rank 1)", value=float(best_all[:n_s].mean())),
-        dict(quantity=f"held-out scenes ({len(held.numbers)}) mean CRDA, defaults", value=float(base_scene[n_s:].mean())),
+        dict(quantity=f"held-out scenes ({len(held.numbers)}) mean CRDA, start", value=float(base_scene[n_s:].mean())),
         dict(quantity=f"held-out scenes ({len(held.numbers)}) mean CRDA, chosen", value=float(best_all[n_s:].mean())),
         dict(quantity=f"all scenes ({len(scene_numbers)}) mean CRDA, chosen", value=float(best_all.mean())),
-        dict(quantity="real mean CRDA, defaults (chosen on the real split earlier)", value=float(base_real.mean())),
+        dict(quantity="real mean CRDA, start (chosen on the real split earlier)", value=float(base_real.mean())),
         dict(quantity="real mean CRDA, rank 1 (no real image used)", value=best_real),
-        dict(quantity=f"real out-of-fold mean CRDA, {k}-fold over the top {len(top)}", value=out_of_fold),
+        dict(quantity=f"real out-of-fold mean CRDA, {k}-fold over the top {len(top)} (mean over folds)", value=out_of_fold),
         dict(quantity="real out-of-fold mean CRDA, pooled over images", value=pooled),
         dict(quantity="real TMGEM mean CRDA", value=float(timing.crda_tmgem.mean())),
         dict(quantity="time per image, ms (mean, crbd.evaluate)", value=float(timing.time_ms.mean())),
@@ -477,7 +499,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     def show(cfg, s):
-        moved = {k: v for k, v in cfg.items() if v != defaults()[k]}
+        moved = {k: v for k, v in cfg.items() if v != START[k]}
         print(f"{s:.4f}  {moved}", file=sys.stderr)
 
     res = tune(args.scenes_dir, args.crbd_dir, n_search=args.n_search, n_passes=args.passes, n_top=args.top, k=args.folds,
