@@ -82,6 +82,13 @@ DESCRIPTIONS = [
     ("tables/table09_timing_long.csv", "07_timing", "Table 9's timings, one row per size, method and implementation"),
     ("tables/table09_timing.csv", "07_timing", "Table 9: time per frame in the paper's layout"),
     ("tables/table09_speedup.csv", "07_timing", "Table 9: the fast path's speed-up over the reference"),
+    # tables/ -- make tune: the self-calibrating method's parameters chosen on the twin scenes of make scenes
+    ("tables/scenes_crda_by_kind.csv", "make tune", "CRDA of the self-calibrating method per kind of twin scene"),
+    ("tables/tuning_search.csv", "make tune", "every configuration the search scored, its mean CRDA on the scenes"),
+    ("tables/tuning_cv.csv", "make tune", "CRBD 7-fold cross-validation: per fold the parameters chosen, held-out CRDA"),
+    ("tables/tuning_moved.csv", "make tune", "each parameter the search moved: CRDA with it and without it"),
+    ("tables/tuning_confidence.csv", "make tune", "confidence against CRDA: rank correlation, rejection thresholds"),
+    ("tables/tuning_summary.csv", "make tune", "the tuning's headline numbers: scenes, CRBD out of fold, time"),
     # tables/ -- make whatif: notebook 09 at the check's size (per_offset 12, step 0.02 m, every case)
     ("tables/beyond_yaw_pivot.csv", "make whatif (09_open_choices)", "the reduced check with the rows yawing about five points"),
     ("tables/beyond_yaw_range.csv", "make whatif (09_open_choices)", "the reduced check with smaller yaws of the rows"),
@@ -167,6 +174,8 @@ FIXED = {
                  "commit, dirty, start, wall time, peak memory, exit status"),
     "cache/": ("make figures", "not committed: one CSV per (sweep, displacement), keyed by the code's fingerprint"),
     "check/": ("make check", "not committed: the reduced check's report.csv and summary.csv"),
+    "scenes/": ("make scenes", "not committed: 500 CRBD-like twin scenes (Images/, GT/ in CRBD's format, "
+                "kinds.csv, classification.tsv)"),
 }
 
 #: Folders of results/ and what they hold.
@@ -192,7 +201,7 @@ CLAIM_TEXT = {
 #: Columns of results/runs.csv.
 RUN_COLUMNS = ("target", "commit", "dirty", "started_utc", "wall_s", "max_rss_mb", "exit_status")
 
-_SKIP_DIRS = {"cache", "check"}
+_SKIP_DIRS = {"cache", "check", "scenes"}
 
 
 def describe(relpath: str) -> tuple[str, str]:
@@ -217,7 +226,7 @@ def results_files(results_dir) -> list[str]:
     """Every result under ``results_dir`` (paths relative to it, "/"-separated), with
     :data:`NOT_COMMITTED` and :data:`FIXED` whether present or not.
 
-    Left out: ``cache/`` and ``check/`` (listed as folders), hidden and ``*.tmp``
+    Left out: ``cache/``, ``check/`` and ``scenes/`` (listed as folders), hidden and ``*.tmp``
     files (a write in progress).
     """
     root = Path(results_dir)
