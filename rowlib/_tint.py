@@ -1,0 +1,153 @@
+"""The automatic target tint of :class:`~rowlib.guidance.Guidance`'s fast engines (section 2.1).
+
+Without ``target_ab`` the reference takes the tint of every frame anew
+(:func:`~rowlib.segmentation.target_tint`: the mean (a*, b*) of the pixels
+that excess green with Otsu's threshold calls vegetation, over the whole
+frame), which costs milliseconds and leaves no segmentation table to reuse.
+:class:`TintFollower` gives the fast engines a tint per frame for a few
+microseconds, and a tint that changes seldom, so that the exact segmentation
+table of :mod:`rowlib._colour_table` is rebuilt only then:
+
+1. *Estimate* (every frame): the same rule as ``target_tint`` on a grid of
+   about :data:`GRID_PX` pixels spread over the whole frame (every s-th row
+   and column): vegetation is the pixels above Otsu's threshold of chromatic
+   green ``g = G / (R + G + B)`` (excess green is ``3 g - 1``, the same
+   ordering), taken in 256 integer levels so that the numba and numpy
+   engines find exactly the same pixels; the estimate is the mean (a*, b*)
+   of those pixels, by :func:`~rowlib.segmentation.rgb_to_lab`.
+2. *Filter*: an exponential mean of the estimates, weight :data:`SMOOTHING`
+   for the new one; the first estimate is taken as it is.
+3. *Snap*: the tint in use is the filtered tint rounded to a grid of steps
+   ``STEP * radius_ab`` (1/16 of each radius of the ellipse), and it moves
+   only when the filtered tint is more than one step away from it along a*
+   or b*. So the ellipse is never off the filtered tint by more than 1/16 of
+   its size, the frames share a handful of tints, and each of those tints is
+   one cached table.
+
+A frame whose grid has no vegetation (all pixels at one green level: a black
+or uniform frame) leaves the tint as it is; before any estimate there is no
+tint, and the measurement is :data:`~rowlib.measurement.NO_PATTERN`, as the
+reference gives for a frame without vegetation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernels
+from .segmentation import rgb_to_lab
+
+__all__ = ["GRID_PX", "SMOOTHING", "STEP", "grid_step", "vegetation", "TintFollower"]
+
+#: Pixels of the estimation grid (about; every s-th row and column, s = floor(sqrt(H W / GRID_PX))).
+GRID_PX = 1024
+#: Weight of a frame's estimate in the filtered tint (half-life ln 2 / -ln(1 - SMOOTHING) = 5.2 frames).
+SMOOTHING = 1 / 8
+#: The tint's grid step and dead band, as a fraction of each radius of the ellipse.
+STEP = 1 / 16
+
+
+def grid_step(shape) -> int:
+    """Row and column step of the estimation grid of a frame of ``shape`` (H, W)."""
+    h, w = shape[:2]
+    return max(1, math.isqrt(h * w // GRID_PX))
+
+
+def vegetation(grid) -> np.ndarray:
+    """The pixels of ``grid`` above Otsu's threshold of chromatic green (numpy).
+
+    Parameters
+    ----------
+    grid : (ny, nx, 3) uint8 ndarray
+        RGB pixels (any strides).
+
+    Returns
+    -------
+    pixels : (n, 3) uint8 ndarray
+        Row-major; empty when every pixel has the same green level. The same
+        pixels as :func:`rowlib._kernels.vegetation`.
+    """
+    rgb = np.ascontiguousarray(grid).reshape(-1, 3)
+    c = rgb.astype(np.int64)
+    s = c.sum(axis=1)
+    levels = np.where(s == 0, 85, np.minimum(256 * c[:, 1] // np.maximum(s, 1), 255))
+    hist = np.bincount(levels, minlength=256)
+    n = levels.size
+    # Otsu on integer levels: between-class variance (s1 n - S w1)**2 / (w1 (n - w1)) / n**2
+    w1 = np.cumsum(hist)[:-1]
+    s1 = np.cumsum(hist * np.arange(256))[:-1]
+    valid = (w1 > 0) & (w1 < n)
+    if not valid.any():
+        return rgb[:0]
+    num = (s1 * n - int(hist @ np.arange(256)) * w1).astype(np.float64)
+    var = np.full(w1.shape, -1.0)
+    var[valid] = num[valid] * num[valid] / (w1[valid] * (n - w1[valid])).astype(np.float64)
+    return rgb[levels > int(np.argmax(var))]
+
+
+class TintFollower:
+    """The tint policy of the module docstring, for frames of one size and one ellipse.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        Frame size (H, W).
+    radius_ab : (float, float)
+        Radii of the ellipse (they set the grid of tints).
+    numba : bool
+        Select the vegetation with the compiled kernel (the same pixels).
+
+    Attributes
+    ----------
+    estimate_ab : (float, float) or None
+        The last frame's own estimate (None when its grid had no vegetation).
+    filtered_ab : (float, float) or None
+        The exponential mean of the estimates.
+    tint_ab : (float, float) or None
+        The tint in use, on the grid; None before the first estimate.
+    """
+
+    def __init__(self, shape, radius_ab, *, numba: bool):
+        self.step = grid_step(shape)
+        h, w = shape[:2]
+        self.grid_px = len(range(self.step // 2, h, self.step)) * len(range(self.step // 2, w, self.step))
+        self.step_ab = (float(radius_ab[0]) * STEP, float(radius_ab[1]) * STEP)
+        self.numba = numba
+        self._out = np.empty((self.grid_px, 3), np.uint8)
+        self.reset()
+
+    def reset(self):
+        """Forget every frame seen: the next frame starts the tint anew."""
+        self.estimate_ab = self.filtered_ab = self.tint_ab = None
+
+    def estimate(self, rgb):
+        """The frame's own tint from its grid, (a*, b*), or None without vegetation."""
+        o = self.step // 2
+        grid = rgb[o::self.step, o::self.step]
+        if self.numba:
+            pixels = self._out[:_kernels.vegetation(grid, self._out)]
+        else:
+            pixels = vegetation(grid)
+        if pixels.shape[0] == 0:
+            return None
+        sums = rgb_to_lab(pixels[None])[0].sum(axis=0, dtype=np.float64)
+        n = pixels.shape[0]
+        return float(sums[1]) / n, float(sums[2]) / n
+
+    def update(self, rgb):
+        """Take one frame; return the tint in use for it (None before the first estimate)."""
+        est = self.estimate_ab = self.estimate(rgb)
+        if est is None:
+            return self.tint_ab
+        if self.filtered_ab is None:
+            self.filtered_ab = est
+        else:
+            fa, fb = self.filtered_ab
+            self.filtered_ab = (fa + SMOOTHING * (est[0] - fa), fb + SMOOTHING * (est[1] - fb))
+        fa, fb = self.filtered_ab
+        (sa, sb), tint = self.step_ab, self.tint_ab
+        if tint is None or abs(fa - tint[0]) > sa or abs(fb - tint[1]) > sb:
+            self.tint_ab = (round(fa / sa) * sa, round(fb / sb) * sb)
+        return self.tint_ab
