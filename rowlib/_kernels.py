@@ -1,6 +1,6 @@
 """Compiled per-frame kernels of the fast path (section 3.4), by numba when it is installed.
 
-:mod:`rowlib.fastpath` runs the pattern method's per-frame work with numpy and
+:mod:`rowlib._fast` runs the pattern method's per-frame work with numpy and
 OpenCV calls, each of which reads and writes the whole window stack once. On
 a small frame (240 x 320, 20 lines: 57,600 window pixels) those passes and the
 cost of each call, not the arithmetic, set the time. The kernels here do the
@@ -10,12 +10,16 @@ same integer arithmetic in one compiled call per frame, by numba:
 * :func:`window_scores`: for each analysed row, the table look-up of its
   window, the binary k x k median (a window sum and a threshold), the d x d
   dilation, the packing into 64-bit words and the XOR popcount against every
-  template (section 2.3.4).
+  template (section 2.3.4);
+* :func:`vegetation`: the pixels of the automatic tint's grid above Otsu's
+  level of chromatic green (:mod:`rowlib._tint`);
+* :func:`cell_bits` and :func:`set_bits`: a segmentation table built from the
+  Lab cells of the colours (:mod:`rowlib._colour_table`).
 
-They take the table as bits (:func:`bit_table`: 2 MB instead of the 16 MB
-bool table, and faster to look up here). Everything is integer arithmetic,
-so the results are the reference's bit for bit; the tests check that on twin
-frames for every variant and filter option.
+They take the table as bits (2 MB instead of the 16 MB bool table, and faster
+to look up here). Everything is integer arithmetic, so the results are the
+reference's bit for bit; the tests check that on twin frames for every variant
+and filter option.
 
 ``HAVE_NUMBA`` is False when numba cannot be imported; the fast path then keeps
 its numpy engine. Compiled code is cached next to this file (``cache=True``),
@@ -26,18 +30,14 @@ from __future__ import annotations
 
 import numpy as np
 
-try:  # numba is optional: the numpy engine of rowlib.fastpath needs none of this
+try:  # numba is optional: the numpy engine of rowlib._fast needs none of this
     from numba import njit, uint64
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "bit_table", "segment_words", "window_scores"]
-
-
-def bit_table(lut: np.ndarray) -> np.ndarray:
-    """The bool segmentation table as bits: code ``c`` is bit ``c & 7`` of byte ``c >> 3``."""
-    return np.packbits(lut, bitorder="little")
+__all__ = ["HAVE_NUMBA", "segment_words", "window_scores", "cell_bits", "set_bits",
+           "vegetation"]
 
 
 if HAVE_NUMBA:
@@ -55,6 +55,85 @@ if HAVE_NUMBA:
     def _bit(bits, word):
         code = word & 0xFFFFFF              # r | g << 8 | b << 16 of an RGBA word
         return (bits[code >> 3] >> (code & 7)) & 1
+
+    @njit(**_JIT)
+    def cell_bits(cells, status, bits, boundary):
+        """A segmentation table from the cells' status (:mod:`rowlib._colour_table`).
+
+        Colour ``c`` gets bit 1 when ``status[cells[c]] == 1`` (its cell is
+        inside the ellipse), 0 otherwise; the codes of the colours whose cell
+        is on the boundary (status 2) are written, ascending, to ``boundary``
+        (its length must be their number). Returns that number.
+        """
+        n = 0
+        for byte in range(bits.shape[0]):
+            acc = 0
+            for j in range(8):
+                c = byte * 8 + j
+                s = status[cells[c]]
+                if s == 1:
+                    acc |= 1 << j
+                elif s == 2:
+                    boundary[n] = c
+                    n += 1
+            bits[byte] = acc
+        return n
+
+    @njit(**_JIT)
+    def set_bits(bits, codes, values):
+        """Set bit ``codes[j]`` of the table to ``values[j]`` (0 or 1)."""
+        for j in range(codes.shape[0]):
+            c = codes[j]
+            if values[j]:
+                bits[c >> 3] |= np.uint8(1 << (c & 7))
+            else:
+                bits[c >> 3] &= np.uint8(~(1 << (c & 7)) & 0xFF)
+
+    @njit(**_JIT)
+    def vegetation(grid, out):
+        """The pixels of ``grid`` above Otsu's level of chromatic green, as :func:`rowlib._tint.vegetation`.
+
+        ``grid`` is ``(ny, nx, 3)`` uint8 (any strides); the pixels whose green
+        level ``min(256 * G // (R + G + B), 255)`` (85 for black) is above the
+        level of the largest between-class variance are copied, in row-major
+        order, to the first rows of ``out`` (``(ny * nx, 3)`` uint8). Returns
+        their number, 0 when every pixel has the same level.
+        """
+        ny, nx = grid.shape[0], grid.shape[1]
+        n = ny * nx
+        bins = np.empty(n, np.int64)
+        hist = np.zeros(256, np.int64)
+        for y in range(ny):
+            for x in range(nx):
+                r, g, b = np.int64(grid[y, x, 0]), np.int64(grid[y, x, 1]), np.int64(grid[y, x, 2])
+                s = r + g + b
+                # 256 g / s is at least 1/765 from the next integer when it is not one, so the
+                # float division truncates to the integer floor division of the numpy engine
+                v = 85 if s == 0 else min(np.int64(256.0 * g / s), 255)
+                bins[y * nx + x] = v
+                hist[v] += 1
+        total = 0
+        for i in range(256):
+            total += i * hist[i]
+        best, level, w1, s1 = -1.0, -1, 0, 0
+        for i in range(255):
+            w1 += hist[i]
+            s1 += i * hist[i]
+            if w1 == 0 or w1 == n:
+                continue
+            num = np.float64(s1 * n - total * w1)
+            var = num * num / np.float64(w1 * (n - w1))
+            if var > best:
+                best, level = var, i
+        if level < 0:
+            return 0
+        k = 0
+        for y in range(ny):
+            for x in range(nx):
+                if bins[y * nx + x] > level:
+                    out[k, 0], out[k, 1], out[k, 2] = grid[y, x, 0], grid[y, x, 1], grid[y, x, 2]
+                    k += 1
+        return k
 
     @njit(**_JIT)
     def segment_words(words, bits, out):
@@ -89,7 +168,7 @@ if HAVE_NUMBA:
         where template ``t`` differs; ``templates`` is ``(n, n_words)`` uint64,
         each row the bytes of ``numpy.packbits`` of the template's analysed
         pixels (zero-padded to whole words) read as little-endian words, as
-        :class:`~rowlib.fastpath.FastGuidance` packs them once for both engines.
+        :class:`~rowlib._fast.FastPath` packs them once for both engines.
         Returns the number of 1s in the rows.
         """
         n_rows, n_win, w = words.shape

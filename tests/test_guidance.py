@@ -79,23 +79,27 @@ def test_measure_on_a_twin_frame_is_close_to_the_truth(cam, soy, frames, tint, o
     assert 0.2 < m.confidence <= 1.0
 
 
+@pytest.mark.parametrize("engine", ["auto", "reference"])
 @pytest.mark.parametrize("method", METHODS)
-def test_measure_is_segmentation_then_algorithm(cam, soy, frames, tint, method):
-    g = Guidance(cam, soy, method=method, target_ab=tint, radius_ab=(20.0, 50.0))
+def test_measure_is_segmentation_then_algorithm(cam, soy, frames, tint, method, engine):
+    g = Guidance(cam, soy, method=method, target_ab=tint, radius_ab=(20.0, 50.0), engine=engine)
     rgb = frames[-0.1].rgb
     mask = segment_lab(rgb, target_ab=tint, radius_ab=(20.0, 50.0))
     np.testing.assert_array_equal(g.segment(rgb), mask)
     assert g.measure(rgb) == g.algorithm.measure(mask)
 
 
-def test_measure_without_a_target_tint_takes_it_from_the_frame(cam, soy, frames):
-    m = Guidance(cam, soy).measure(frames[0.1].rgb)
+@pytest.mark.parametrize("engine", ["auto", "reference"])
+def test_measure_without_a_target_tint_takes_it_from_the_frame(cam, soy, frames, engine):
+    m = Guidance(cam, soy, engine=engine).measure(frames[0.1].rgb)
     assert m.offset_m == pytest.approx(0.1, abs=0.02)
 
 
+@pytest.mark.parametrize("engine", ["auto", "reference"])
 @pytest.mark.parametrize("target_ab", [None, (-40.0, 40.0)], ids=["tint from frame", "given tint"])
-def test_black_frame_gives_no_pattern(cam, soy, target_ab):
-    assert Guidance(cam, soy, target_ab=target_ab).measure(np.zeros((240, 320, 3), np.uint8)) == NO_PATTERN
+def test_black_frame_gives_no_pattern(cam, soy, target_ab, engine):
+    g = Guidance(cam, soy, target_ab=target_ab, engine=engine)
+    assert g.measure(np.zeros((240, 320, 3), np.uint8)) == NO_PATTERN
 
 
 @pytest.mark.parametrize("shape", [(120, 160, 3), (240, 320), (240, 320, 4)])
@@ -107,3 +111,50 @@ def test_rgb_of_the_wrong_shape_raises_value_error(cam, soy, shape):
 def test_rgb_must_be_uint8(cam, soy):
     with pytest.raises(TypeError, match="rgb"):
         Guidance(cam, soy, target_ab=(-40.0, 40.0)).measure(np.zeros((240, 320, 3), float))
+
+
+# ---------------------------------------------------------------------- engines
+def test_engine_auto_is_numba_where_installed(cam, soy):
+    from rowlib import _kernels
+    g = Guidance(cam, soy, target_ab=(-40.0, 40.0))
+    assert g.engine == ("numba" if _kernels.HAVE_NUMBA else "numpy")
+    assert g.reference.engine == "reference" and g.reference.algorithm is g.algorithm
+    ref = Guidance(cam, soy, engine="reference")
+    assert ref.reference is ref
+
+
+@pytest.mark.parametrize("engine", ["cuda", "Numba", "", None])
+def test_unknown_engine_is_refused_by_name(cam, soy, engine):
+    with pytest.raises(ValueError, match=f"engine must be one of .*got engine={engine!r}"):
+        Guidance(cam, soy, engine=engine)
+
+
+def test_without_numba_auto_falls_back_to_numpy(cam, soy, frames, tint, monkeypatch):
+    from rowlib import _kernels
+    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    g = Guidance(cam, soy, target_ab=tint)
+    assert g.engine == "numpy"
+    rgb = frames[0.1].rgb
+    assert g.measure(rgb) == Guidance(cam, soy, target_ab=tint, engine="reference").measure(rgb)
+    auto = Guidance(cam, soy)
+    assert auto.engine == "numpy" and auto.measure(rgb) == Guidance(
+        cam, soy, target_ab=auto.tint_ab, engine="reference").measure(rgb)
+    with pytest.raises(ValueError, match="numba.*not installed"):
+        Guidance(cam, soy, engine="numba")
+
+
+def test_reference_takes_the_whole_frames_tint_every_frame(cam, soy, frames):
+    from rowlib import target_tint
+    g = Guidance(cam, soy, engine="reference")
+    for frame in frames.values():
+        m = g.measure(frame.rgb)
+        assert g.tint_ab == target_tint(frame.rgb)
+        assert m == Guidance(cam, soy, target_ab=g.tint_ab, engine="reference").measure(frame.rgb)
+
+
+def test_options_rebuild_the_same_configuration(cam, soy):
+    g = Guidance(cam, soy, method="multiband", undistort=True, bands=5)
+    assert g.options == dict(undistort=True, bands=5)
+    again = Guidance(cam, soy, method=g.method, **g.options)
+    assert again.algorithm.undistort and again.algorithm.bands == 5
+    assert Guidance(cam, soy, lines=10, median=3).options == dict(lines=10, median=3)

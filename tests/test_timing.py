@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from rowlib import Camera, Crop
-from rowlib.fastpath import ENGINES
+from rowlib.guidance import resolve_engine
 from rowlib.study.paper import ALGORITHM_ORDER
 from rowlib.study.timing import (
-    OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, flop_per_frame, machine_description,
-    time_per_frame, timing_table,
+    OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, exact_on, flop_per_frame,
+    machine_description, time_per_frame, timing_table,
 )
 
 
@@ -18,6 +18,7 @@ def test_time_per_frame_calls_warmup_then_every_frame_repeats_times():
     assert calls == [1, 2] + [1, 2, 3] * 2
     assert isinstance(t, FrameTiming) and t.n == 6
     assert t.q05_s <= t.q25_s <= t.median_s <= t.q75_s <= t.q95_s
+    assert FrameTiming.from_samples([1.0, 2.0, 6.0]).mean_s == 3.0
 
 
 def test_compare_per_frame_alternates_passes():
@@ -80,22 +81,42 @@ def test_flop_grow_with_the_image():
         flop_per_frame(("Pattern", "5 Lines"), Camera.paper(), crop)
 
 
-def test_timing_table_shape_and_exactness():
+@pytest.mark.parametrize("tint", ["fixed", "auto"])
+def test_timing_table_shape_and_exactness(tint):
     table = timing_table(sizes=[(120, 160)], variants=[("Pattern", "10 Lines"), ("Hist", "No Dist.")],
-                         n_frames=2, warmup=0, repeats=1)
+                         n_frames=2, warmup=0, repeats=1, tint=tint)
     assert len(table) == 4
-    assert set(table.implementation) == {"reference", "fast"}
+    assert set(table.implementation) == {"reference", "fast"} and set(table.tint) == {tint}
     assert table.exact.all() and (table["n"] == 2).all()
     assert set(table["size"]) == {"120x160"}
-    assert np.isfinite(table[["median_ms", "q25_ms", "q75_ms", "flop"]].to_numpy(float)).all()
+    assert np.isfinite(table[["median_ms", "q25_ms", "q75_ms", "mean_ms", "flop"]].to_numpy(float)).all()
+    with pytest.raises(ValueError, match="tint"):
+        timing_table(sizes=[(120, 160)], tint="crop")
 
 
 def test_bench_table_columns():
     table = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0, repeats=1)
-    assert list(table.columns) == ["algorithm", "variant", "engine", "fast_us", "fast_q25_us", "fast_q75_us",
-                                   "reference_us", "speedup", "exact", "n"]
-    assert table.exact.all() and table.speedup.iloc[0] > 0
-    assert table.engine.iloc[0] == ENGINES[0]
-    numpy_engine = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0,
-                               repeats=1, engine="numpy")
-    assert numpy_engine.engine.iloc[0] == "numpy" and numpy_engine.exact.all()
+    assert list(table.columns) == ["tint", "algorithm", "variant", "engine", "fast_us", "fast_q25_us",
+                                   "fast_q75_us", "fast_mean_us", "reference_us", "speedup", "tints", "exact", "n"]
+    assert list(table.tint) == ["fixed", "auto"]
+    assert table.exact.all() and (table.speedup > 0).all() and (table.tints >= 1).all()
+    assert (table.engine == resolve_engine("auto")).all()
+    numpy_engine = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], tints=["auto"], n_frames=2,
+                               warmup=0, repeats=1, engine="numpy")
+    assert list(numpy_engine.engine) == ["numpy"] and numpy_engine.exact.all()
+
+
+def test_exact_on_catches_a_fast_path_that_differs(monkeypatch):
+    from rowlib import Crop
+    from rowlib.guidance import Guidance
+    from rowlib.measurement import Measurement
+    from rowlib.study.timing import timing_frames
+    cam = Camera.paper().resized((120, 160))
+    frames, tint = timing_frames(cam, Crop.maize(), n_frames=2)
+    for target_ab in (tint, None):
+        g = Guidance(cam, Crop.maize(), target_ab=target_ab)
+        exact, tints = exact_on(g, frames)
+        assert exact and len(tints) == 2 and g.tint_ab == (None if target_ab is None else tuple(tint))
+        real = g._fast.measure
+        monkeypatch.setattr(g._fast, "measure", lambda rgb: Measurement(real(rgb).offset_m + 1e-12, 0.5))
+        assert not exact_on(g, frames)[0]

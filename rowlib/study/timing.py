@@ -13,8 +13,9 @@ Three things, each usable alone:
   bands, bird's-eye size), by the convention of :data:`OPS`; see its Notes.
 - :func:`machine_description` names the machine, and :func:`timing_table` /
   :func:`bench_table` build the tables of ``notebooks/07_timing.ipynb`` and
-  ``bench/bench.py`` (the straightforward :class:`~rowlib.guidance.Guidance`
-  against :class:`~rowlib.fastpath.FastGuidance`).
+  ``bench/bench.py``: :class:`~rowlib.guidance.Guidance` on its default, fast
+  path against ``Guidance(..., engine="reference")``, the straightforward
+  implementation, with the twin's crop tint or the automatic tint.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ import pandas as pd
 from .._validate import check_choice, check_int
 from ..camera import Camera
 from ..crop import Crop
-from ..fastpath import FastGuidance
+from ..guidance import Guidance
+from ..measurement import NO_PATTERN
 from .variants import GUIDANCE, ORDER as ALGORITHM_ORDER
 from ..segmentation import WIDE_RADIUS_AB
 from ..twin.field import FieldTwin
@@ -39,11 +41,14 @@ from ..twin.field import FieldTwin
 __all__ = [
     "FrameTiming", "time_per_frame", "compare_per_frame", "machine_description",
     "VARIANT_GUIDANCE", "BENCH_VARIANTS", "OPS", "flop_per_frame",
-    "timing_frames", "timing_table", "bench_table", "table9_comparison",
+    "timing_frames", "TINTS", "timed_pair", "timing_table", "bench_table", "table9_comparison",
 ]
 
 #: Guidance keyword arguments of each row of the tables, in the paper's order (:data:`rowlib.study.variants.GUIDANCE`).
 VARIANT_GUIDANCE = GUIDANCE
+
+#: How the tables set the tint: the twin's crop tint (``target_ab`` given) or the automatic tint.
+TINTS = ("fixed", "auto")
 
 #: The rows of ``make bench``: the pattern method at 20 and all lines, both histogram methods.
 BENCH_VARIANTS = (("Pattern", "20 Lines"), ("Pattern", "All Lines"), ("Hist", "With Dist."),
@@ -52,7 +57,7 @@ BENCH_VARIANTS = (("Pattern", "20 Lines"), ("Pattern", "All Lines"), ("Hist", "W
 
 # ---------------------------------------------------------------------- timing
 class FrameTiming(NamedTuple):
-    """Wall-clock time per frame, seconds: median and spread over ``n`` timed calls."""
+    """Wall-clock time per frame, seconds: median and spread over ``n`` timed calls, and their mean."""
 
     median_s: float
     q25_s: float
@@ -60,12 +65,13 @@ class FrameTiming(NamedTuple):
     q05_s: float
     q95_s: float
     n: int
+    mean_s: float = float("nan")
 
     @classmethod
     def from_samples(cls, samples) -> "FrameTiming":
         s = np.asarray(samples, dtype=float)
         q05, q25, q50, q75, q95 = np.quantile(s, [0.05, 0.25, 0.5, 0.75, 0.95])
-        return cls(float(q50), float(q25), float(q75), float(q05), float(q95), int(s.size))
+        return cls(float(q50), float(q25), float(q75), float(q05), float(q95), int(s.size), float(s.mean()))
 
 
 def _check_timing_args(frames, warmup, repeats):
@@ -208,7 +214,7 @@ def flop_per_frame(variant, camera: Camera, crop: Crop, *, guidance=None) -> dic
     variant : (str, str)
         A row of the tables, e.g. ``("Pattern", "20 Lines")``.
     camera, crop : Camera, Crop
-    guidance : Guidance or FastGuidance, optional
+    guidance : Guidance, optional
         An already-built object for this variant (saves building the templates again).
 
     Returns
@@ -245,13 +251,11 @@ def flop_per_frame(variant, camera: Camera, crop: Crop, *, guidance=None) -> dic
     its FLOP leave the segmentation out, so compare its numbers with
     ``measurement`` as well as with ``total``.
     """
-    from ..guidance import Guidance
-
     check_choice(variant, "variant", list(VARIANT_GUIDANCE))
     kwargs = VARIANT_GUIDANCE[variant]
     if guidance is None:
-        guidance = Guidance(camera, crop, target_ab=(0.0, 0.0), **kwargs)
-    algo = getattr(guidance, "reference", guidance).algorithm
+        guidance = Guidance(camera, crop, target_ab=(0.0, 0.0), engine="reference", **kwargs)
+    algo = guidance.algorithm
     h, w = camera.size
     frame_px = h * w
     if kwargs["method"] == "pattern":
@@ -307,23 +311,108 @@ def timing_frames(camera: Camera, crop: Crop, *, n_frames: int = 8, weed_cover: 
     return frames, twin.crop_tint()
 
 
-def _timed_pair(variant, camera, crop, frames, target_ab, warmup, repeats, radius_ab, engine="auto"):
-    fast = FastGuidance(camera, crop, target_ab=target_ab, radius_ab=radius_ab, engine=engine,
-                        **VARIANT_GUIDANCE[variant])
-    exact = all(fast.measure(f) == fast.reference.measure(f) for f in frames)
-    t_fast, t_ref = compare_per_frame(fast.measure, fast.reference.measure, frames,
-                                      warmup=warmup, repeats=repeats)
-    return fast, exact, t_fast, t_ref
+class TimedPair(NamedTuple):
+    """One variant timed on the fast path and the reference in the same run (:func:`timed_pair`)."""
+
+    fast: Guidance
+    exact: bool
+    t_fast: FrameTiming
+    t_ref: FrameTiming
+    n_tints: int
+
+
+def exact_on(fast: Guidance, frames) -> tuple:
+    """Whether ``fast`` gives, frame by frame, the reference's measurement with the tint it used.
+
+    ``fast`` is :meth:`~rowlib.guidance.Guidance.reset` first and after. With a
+    fixed tint the reference is ``fast.reference``; with the automatic tint it
+    is ``Guidance(..., target_ab=fast.tint_ab, engine="reference")`` for the
+    tint of each frame (one object per tint).
+
+    Returns
+    -------
+    exact : bool
+    tints : list of (float, float) or None
+        The tint of each frame.
+    """
+    ref = fast.reference
+    references, tints, exact = {}, [], True
+    fast.reset()
+    for rgb in frames:
+        m = fast.measure(rgb)
+        tint = fast.tint_ab
+        tints.append(tint)
+        if fast.target_ab is not None:
+            want = ref.measure(rgb)
+        elif tint is None:
+            want = NO_PATTERN
+        else:
+            if tint not in references:
+                references[tint] = Guidance(fast.camera, fast.crop, method=fast.method, target_ab=tint,
+                                            radius_ab=fast.radius_ab, engine="reference", **fast.options)
+            want = references[tint].measure(rgb)
+        exact = exact and m == want
+    fast.reset()
+    return exact, tints
+
+
+def timed_pair(variant, camera: Camera, crop: Crop, frames, *, target_ab, warmup: int, repeats: int,
+               radius_ab=WIDE_RADIUS_AB, engine: str = "auto") -> TimedPair:
+    """Time one variant's default path against the reference, and check it is exact.
+
+    Parameters
+    ----------
+    variant : (str, str)
+        A row of the tables (:data:`VARIANT_GUIDANCE`).
+    camera, crop, frames
+        The frames are cycled (:func:`compare_per_frame`).
+    target_ab : (float, float) or None
+        The tint; None is the automatic tint (the reference then takes
+        :func:`~rowlib.segmentation.target_tint` of every frame, the fast path
+        follows it, see :class:`~rowlib.guidance.Guidance`).
+    warmup, repeats : int
+    radius_ab : (float, float)
+    engine : str
+        The fast path's engine (not ``"reference"``).
+
+    Returns
+    -------
+    TimedPair
+        ``exact`` is :func:`exact_on` over the frames; ``n_tints`` the
+        distinct tints the fast path used in the timed run (with the automatic
+        tint, the mean time ``t_fast.mean_s`` includes the table builds when
+        the tint moves).
+    """
+    if engine == "reference":
+        raise ValueError("engine must be a fast engine ('auto', 'numba' or 'numpy'), got engine='reference'")
+    fast = Guidance(camera, crop, target_ab=target_ab, radius_ab=radius_ab, engine=engine,
+                    **VARIANT_GUIDANCE[variant])
+    exact, _ = exact_on(fast, frames)
+    tints = set()
+
+    def measure(rgb):
+        m = fast.measure(rgb)
+        tints.add(fast.tint_ab)
+        return m
+
+    t_fast, t_ref = compare_per_frame(measure, fast.reference.measure, frames, warmup=warmup, repeats=repeats)
+    return TimedPair(fast, exact, t_fast, t_ref, len(tints))
+
+
+def _tint_arg(tint, crop_tint):
+    check_choice(tint, "tint", TINTS)
+    return crop_tint if tint == "fixed" else None
 
 
 def timing_table(sizes=((240, 320), (480, 640), (600, 800)), *, crop: Crop | None = None,
                  variants=None, n_frames: int = 8, warmup: int = 5, repeats: int = 5, seed: int = 0,
-                 radius_ab=WIDE_RADIUS_AB, progress: bool = False) -> pd.DataFrame:
+                 radius_ab=WIDE_RADIUS_AB, tint: str = "fixed", progress: bool = False) -> pd.DataFrame:
     """Time and operations per frame of every variant at every size (Table 9).
 
-    Both implementations are timed in the same run, alternating pass by
-    pass (:func:`compare_per_frame`): the straightforward :class:`~rowlib.guidance.Guidance`
-    (``reference``) and :class:`~rowlib.fastpath.FastGuidance` (``fast``).
+    Both implementations are timed in the same run, alternating pass by pass
+    (:func:`timed_pair`): ``Guidance(..., engine="reference")``, the
+    straightforward implementation (``reference``), and
+    :class:`~rowlib.guidance.Guidance` on its default, fast path (``fast``).
     Times include the segmentation (RGB frame in, Measurement out).
 
     Parameters
@@ -336,65 +425,95 @@ def timing_table(sizes=((240, 320), (480, 640), (600, 800)), *, crop: Crop | Non
         Rows of the tables; all seven by default.
     n_frames, warmup, repeats : int
         Distinct twin frames per size, untimed calls, passes over the frames.
+    radius_ab : (float, float)
+        Radii of the Lab ellipse.
+    tint : {"fixed", "auto"}
+        The twin's crop tint for both, or the automatic tint (the reference
+        takes every frame's tint anew, the fast path follows it).
 
     Returns
     -------
     table : DataFrame
         One row per (size, variant, implementation): ``size``, ``algorithm``,
-        ``variant``, ``implementation``, ``median_ms``, ``q25_ms``, ``q75_ms``,
-        ``q05_ms``, ``q95_ms``, ``n``, ``exact`` (fast == reference on every
-        frame), ``flop``, ``flop_segmentation``, ``flop_measurement``.
+        ``variant``, ``implementation``, ``tint``, ``median_ms``, ``q25_ms``,
+        ``q75_ms``, ``q05_ms``, ``q95_ms``, ``mean_ms``, ``n``, ``exact``
+        (:func:`exact_on`: the fast path's measurement is the reference's on
+        every frame, with the tint it used), ``flop``, ``flop_segmentation``,
+        ``flop_measurement``.
     """
     crop = Crop.maize() if crop is None else crop
     variants = list(VARIANT_GUIDANCE) if variants is None else [tuple(v) for v in variants]
+    check_choice(tint, "tint", TINTS)
     rows = []
     for size in sizes:
         camera = Camera.paper().resized(size)
-        frames, target_ab = timing_frames(camera, crop, n_frames=n_frames, seed=seed)
+        frames, crop_tint = timing_frames(camera, crop, n_frames=n_frames, seed=seed)
         label = f"{camera.height}x{camera.width}"
         for variant in variants:
-            fast, exact, t_fast, t_ref = _timed_pair(variant, camera, crop, frames, target_ab,
-                                                     warmup, repeats, radius_ab)
-            flop = flop_per_frame(variant, camera, crop, guidance=fast)
-            for impl, t in (("reference", t_ref), ("fast", t_fast)):
+            pair = timed_pair(variant, camera, crop, frames, target_ab=_tint_arg(tint, crop_tint), warmup=warmup,
+                              repeats=repeats, radius_ab=radius_ab)
+            flop = flop_per_frame(variant, camera, crop, guidance=pair.fast)
+            for impl, t in (("reference", pair.t_ref), ("fast", pair.t_fast)):
                 rows.append(dict(size=label, algorithm=variant[0], variant=variant[1], implementation=impl,
-                                 median_ms=t.median_s * 1e3, q25_ms=t.q25_s * 1e3, q75_ms=t.q75_s * 1e3,
-                                 q05_ms=t.q05_s * 1e3, q95_ms=t.q95_s * 1e3, n=t.n, exact=exact,
-                                 flop=flop["total"], flop_segmentation=flop["segmentation"],
-                                 flop_measurement=flop["measurement"]))
+                                 tint=tint, median_ms=t.median_s * 1e3, q25_ms=t.q25_s * 1e3,
+                                 q75_ms=t.q75_s * 1e3, q05_ms=t.q05_s * 1e3, q95_ms=t.q95_s * 1e3,
+                                 mean_ms=t.mean_s * 1e3, n=t.n, exact=pair.exact, flop=flop["total"],
+                                 flop_segmentation=flop["segmentation"], flop_measurement=flop["measurement"]))
             if progress:
-                print(f"{label} {variant[0]:8s} {variant[1]:10s} reference {t_ref.median_s * 1e3:8.3f} ms"
-                      f"  fast {t_fast.median_s * 1e3:8.3f} ms  exact={exact}", flush=True)
+                print(f"{label} {variant[0]:8s} {variant[1]:10s} reference {pair.t_ref.median_s * 1e3:8.3f} ms"
+                      f"  fast {pair.t_fast.median_s * 1e3:8.3f} ms  exact={pair.exact}", flush=True)
     return pd.DataFrame(rows)
 
 
-def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VARIANTS, n_frames: int = 16,
-                warmup: int = 10, repeats: int = 10, seed: int = 0, radius_ab=WIDE_RADIUS_AB,
+def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VARIANTS, tints=TINTS,
+                n_frames: int = 16, warmup: int = 10, repeats: int = 10, seed: int = 0, radius_ab=WIDE_RADIUS_AB,
                 engine: str = "auto") -> pd.DataFrame:
-    """The ``make bench`` table: microseconds per frame of the whole pipeline, fast and reference.
+    """The ``make bench`` table: microseconds per frame of the whole pipeline, fast path and reference.
 
-    ``engine`` is the fast path's per-frame engine (:data:`rowlib.fastpath.ENGINES`).
+    Parameters
+    ----------
+    size : (int, int)
+        Image size (H, W) of ``Camera.paper().resized(size)``.
+    crop : Crop, optional
+        Maize by default.
+    variants : sequence of (str, str)
+        Rows of the tables (:data:`VARIANT_GUIDANCE`).
+    tints : sequence of {"fixed", "auto"}
+        The twin's crop tint, and/or the automatic tint (``target_ab=None``,
+        the default of :class:`~rowlib.guidance.Guidance`).
+    n_frames, warmup, repeats, seed : int
+        Twin frames, untimed calls, passes over the frames, seed of the frames.
+    radius_ab : (float, float)
+    engine : {"auto", "numba", "numpy"}
+        The fast path's engine.
 
     Returns
     -------
     table : DataFrame
-        One row per variant: ``algorithm``, ``variant``, ``engine``, ``fast_us`` and
-        ``reference_us`` (medians), ``fast_q25_us``, ``fast_q75_us``,
-        ``speedup`` (reference median / fast median, measured in the same
-        run, alternating passes), ``exact`` and ``n``.
+        One row per (tint, variant): ``tint``, ``algorithm``, ``variant``,
+        ``engine``, ``fast_us`` and ``reference_us`` (medians), ``fast_q25_us``,
+        ``fast_q75_us``, ``fast_mean_us`` (with the automatic tint it includes
+        the table builds when the tint moves), ``speedup`` (reference median /
+        fast median, measured in the same run, alternating passes),
+        ``tints`` (distinct tints the fast path used while timed), ``exact``
+        (:func:`exact_on`) and ``n``.
     """
     crop = Crop.maize() if crop is None else crop
     camera = Camera.paper().resized(size)
-    frames, target_ab = timing_frames(camera, crop, n_frames=n_frames, seed=seed)
+    frames, crop_tint = timing_frames(camera, crop, n_frames=n_frames, seed=seed)
     rows = []
-    for variant in variants:
-        fast, exact, t_fast, t_ref = _timed_pair(tuple(variant), camera, crop, frames, target_ab,
-                                                 warmup, repeats, radius_ab, engine)
-        rows.append(dict(algorithm=variant[0], variant=variant[1], engine=fast.engine,
-                         fast_us=t_fast.median_s * 1e6,
-                         fast_q25_us=t_fast.q25_s * 1e6, fast_q75_us=t_fast.q75_s * 1e6,
-                         reference_us=t_ref.median_s * 1e6, speedup=t_ref.median_s / t_fast.median_s,
-                         exact=exact, n=t_fast.n))
+    for tint in tints:
+        target_ab = _tint_arg(tint, crop_tint)
+        for variant in variants:
+            pair = timed_pair(tuple(variant), camera, crop, frames, target_ab=target_ab, warmup=warmup,
+                              repeats=repeats, radius_ab=radius_ab, engine=engine)
+            t_fast, t_ref = pair.t_fast, pair.t_ref
+            rows.append(dict(tint=tint, algorithm=variant[0], variant=variant[1], engine=pair.fast.engine,
+                             fast_us=t_fast.median_s * 1e6,
+                             fast_q25_us=t_fast.q25_s * 1e6, fast_q75_us=t_fast.q75_s * 1e6,
+                             fast_mean_us=t_fast.mean_s * 1e6,
+                             reference_us=t_ref.median_s * 1e6, speedup=t_ref.median_s / t_fast.median_s,
+                             tints=pair.n_tints, exact=pair.exact, n=t_fast.n))
     return pd.DataFrame(rows)
 
 
