@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 
 from . import _kernels
@@ -132,9 +133,9 @@ class TintFollower:
             pixels = vegetation(grid)
         if pixels.shape[0] == 0:
             return None
-        sums = rgb_to_lab(pixels[None])[0].sum(axis=0, dtype=np.float64)
+        _, sum_a, sum_b, _ = cv2.sumElems(rgb_to_lab(pixels[None]))    # float64 sums per channel
         n = pixels.shape[0]
-        return float(sums[1]) / n, float(sums[2]) / n
+        return sum_a / n, sum_b / n
 
     def update(self, rgb):
         """Take one frame; return the tint in use for it (None before the first estimate)."""

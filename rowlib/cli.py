@@ -299,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="accept a frame when confidence >= X (default: per method, see below)")
     p.add_argument("--tint", type=_tint, metavar="A,B",
                    help="fixed target tint (CIE a*, b*) of the crop, e.g. --tint=-40,40 (with '=' when A is "
-                        "negative); default: the mean tint of the green of each frame")
+                        "negative); default: the mean tint of the green, followed from frame to frame "
+                        "(a slow mean of each frame's, started anew for each input)")
     p.add_argument("--resize", action="store_true",
                    help="resize frames to the camera's size (default: refuse frames of another size)")
     p.add_argument("--overlay", metavar="DIR|FILE.mp4",
@@ -590,6 +591,7 @@ def _measure(args) -> int:
             else:
                 overlay = _PngOverlays(overlay_path, sources)
         for src in sources:
+            guidance.reset()            # the automatic tint follows each input on its own
             seen = done.get(src.name, set())
             first = (max(seen) + 1) if (src.live and seen) else 0
             current = src.name

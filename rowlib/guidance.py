@@ -118,8 +118,9 @@ class Guidance:
 
     - every frame, the same rule on a grid of about 1000 pixels over the
       whole frame (Otsu's threshold of chromatic green in 256 levels, the mean
-      (a*, b*) above it), within about 0.5 CIE units of ``target_tint`` on
-      twin frames;
+      (a*, b*) above it), within 1 CIE unit of ``target_tint`` on the tests'
+      twin frames (the reference's own tint moves by 3-5 units from one twin
+      frame to the next);
     - an exponential mean of those estimates, weight 1/8 for the new frame
       (half-life 5.2 frames, 90 % of a step change of light after 17 frames);
       the *first frame* is segmented with its own estimate;
@@ -139,9 +140,9 @@ class Guidance:
 
     The fast engines allocate their per-frame buffers once, in the object: use
     one object per thread. Building one costs the algorithm's construction,
-    once per process the Lab cell of every colour (about 0.5 s, 32 MB), and a
-    table for a given ``target_ab``; with numba the kernels are compiled (or
-    loaded from numba's cache) then, not on the first frame.
+    once per process the Lab cell of every colour (under a second, 32 MB),
+    and the table of a given ``target_ab``; with numba the kernels are
+    compiled (or loaded from numba's cache) then, not on the first frame.
 
     Examples
     --------
