@@ -7,9 +7,10 @@ frames and random images). So for one (target tint, radii) the mask of any
 frame is a look-up in a table of the 2**24 colours, and the table holds
 ``segment_lab``'s own bits.
 
-Building it by running ``segment_lab`` on all 2**24 colours takes 0.3-0.7 s,
-too long for a tint that follows the light (:mod:`rowlib._tint`). The build
-here is exact and about twenty times cheaper:
+Building it by running ``segment_lab`` on all 2**24 colours takes 0.25 s or
+more, too long for a tint that follows the light (:mod:`rowlib._tint`). The
+build here is exact and costs about 30 ms with the numba kernels (0.1 s in
+numpy), after a one-time pass of about the old cost:
 
 * once per process, :func:`colour_cells` converts every colour to Lab (the
   same OpenCV call as ``segment_lab``) and keeps, per colour, its *unit cell*

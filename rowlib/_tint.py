@@ -4,9 +4,9 @@ Without ``target_ab`` the reference takes the tint of every frame anew
 (:func:`~rowlib.segmentation.target_tint`: the mean (a*, b*) of the pixels
 that excess green with Otsu's threshold calls vegetation, over the whole
 frame), which costs milliseconds and leaves no segmentation table to reuse.
-:class:`TintFollower` gives the fast engines a tint per frame for a few
-microseconds, and a tint that changes seldom, so that the exact segmentation
-table of :mod:`rowlib._colour_table` is rebuilt only then:
+:class:`TintFollower` gives the fast engines a tint per frame for about 20
+microseconds (numba), and a tint that changes seldom, so that the exact
+segmentation table of :mod:`rowlib._colour_table` is rebuilt only then:
 
 1. *Estimate* (every frame): the same rule as ``target_tint`` on a grid of
    about :data:`GRID_PX` pixels spread over the whole frame (every s-th row

@@ -82,6 +82,8 @@ DESCRIPTIONS = [
     ("tables/table09_timing_long.csv", "07_timing", "Table 9's timings, one row per size, method and implementation"),
     ("tables/table09_timing.csv", "07_timing", "Table 9: time per frame in the paper's layout"),
     ("tables/table09_speedup.csv", "07_timing", "Table 9: the fast path's speed-up over the reference"),
+    ("tables/table09_timing_auto.csv", "07_timing",
+     "the pattern variants' timings with the automatic tint, reference and fast path"),
     # tables/ -- make whatif: notebook 09 at the check's size (per_offset 12, step 0.02 m, every case)
     ("tables/beyond_yaw_pivot.csv", "make whatif (09_open_choices)", "the reduced check with the rows yawing about five points"),
     ("tables/beyond_yaw_range.csv", "make whatif (09_open_choices)", "the reduced check with smaller yaws of the rows"),
