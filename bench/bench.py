@@ -8,10 +8,11 @@ straightforward implementation, in alternating passes over the same twin
 frames in the same run, and prints the medians, the spread, the mean and their
 ratio, with the machine they ran on. Both with the automatic tint (the
 default: the reference takes every frame's tint anew, the fast path follows
-it) and with the twin's crop tint fixed. Every frame is also checked to give
-exactly the reference's measurement with the tint the fast path used; a
-mismatch is an error (exit status 1). The timing targets are reported, never
-asserted. The machine is shared and noisy: run it twice, and compare ratios.
+it) and with the twin's crop tint fixed. Then every fast engine installed
+(numba, numpy) is checked to give, on every frame, exactly the reference's
+measurement with the tint it used; a mismatch is an error (exit status 1).
+The timing targets are reported, never asserted. The machine is shared and
+noisy: run it twice, and compare ratios.
 
     python bench/bench.py            # full run (about two minutes)
     python bench/bench.py --smoke    # CI: a few frames, to check that it runs and is exact
@@ -28,7 +29,7 @@ import pandas as pd
 
 from rowlib.guidance import ENGINES, resolve_engine
 from rowlib.study.results import atomic_write
-from rowlib.study.timing import TINTS, bench_table, machine_description
+from rowlib.study.timing import TINTS, bench_table, exactness_table, machine_description
 
 #: Targets (median per frame): (size, tint, algorithm, variant) -> (max fast us, min speedup or None).
 TARGETS = {
@@ -108,8 +109,19 @@ def main(argv=None) -> int:
                   f"({row.fast_us:.0f} us, {row.speedup:.1f}x)")
     if args.csv:
         atomic_write(args.csv, lambda p: table.to_csv(p, index=False))
-    if not table.exact.all():
-        print("ERROR: the fast path differs from the reference on some frame", file=sys.stderr)
+    checks = []
+    for h, w in sizes:
+        check = exactness_table(size=(h, w), tints=tints, n_frames=n_frames)
+        check.insert(0, "size", f"{h}x{w}")
+        checks.append(check)
+    check = pd.concat(checks, ignore_index=True)
+    summary = check.groupby(["size", "tint", "engine"], sort=False).agg(
+        variants=("exact", "size"), exact=("exact", "sum"), frames=("frames", "first"), tints=("tints", "max"))
+    print("every engine against the reference, frame by frame (exact: variants exact on every frame):")
+    print(summary.reset_index().to_string(index=False))
+    if not (table.exact.all() and check.exact.all()):
+        print("ERROR: a fast engine differs from the reference on some frame", file=sys.stderr)
+        print(check[~check.exact].to_string(index=False), file=sys.stderr)
         return 1
     return 0
 

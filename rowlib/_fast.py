@@ -98,7 +98,7 @@ class FastPath:
         self._index = self._rgba.view(INDEX)[..., 0]           # (H, W): colour code - 2**24
         self._words = self._rgba.view(np.uint32).reshape(-1)    # the same pixels as RGBA words
         if numba:                                               # compile (or load) the kernel now
-            _kernels.segment_words(self._words[:1], np.zeros(1, np.uint8), np.empty(1, np.uint8))
+            _kernels.segment_words(self._words[:1], np.zeros(1 << 21, np.uint8), np.empty(1, np.uint8))
         if method == "pattern":
             self._setup_pattern()
 

@@ -7,7 +7,7 @@ from rowlib import Camera, Crop
 from rowlib.guidance import resolve_engine
 from rowlib.study.paper import ALGORITHM_ORDER
 from rowlib.study.timing import (
-    OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, exact_on, flop_per_frame,
+    OPS, VARIANT_GUIDANCE, FrameTiming, bench_table, compare_per_frame, exact_on, exactness_table, flop_per_frame,
     machine_description, time_per_frame, timing_table,
 )
 
@@ -120,3 +120,11 @@ def test_exact_on_catches_a_fast_path_that_differs(monkeypatch):
         real = g._fast.measure
         monkeypatch.setattr(g._fast, "measure", lambda rgb: Measurement(real(rgb).offset_m + 1e-12, 0.5))
         assert not exact_on(g, frames)[0]
+
+
+def test_exactness_table_checks_every_engine_installed():
+    from rowlib import _kernels
+    table = exactness_table(size=(120, 160), variants=[("Pattern", "20 Lines"), ("Hist", "With Dist.")], n_frames=2)
+    engines = ["numba", "numpy"] if _kernels.HAVE_NUMBA else ["numpy"]
+    assert len(table) == 2 * 2 * len(engines) and sorted(set(table.engine)) == engines
+    assert table.exact.all() and (table.frames == 2).all() and (table.tints >= 1).all()

@@ -41,7 +41,8 @@ from ..twin.field import FieldTwin
 __all__ = [
     "FrameTiming", "time_per_frame", "compare_per_frame", "machine_description",
     "VARIANT_GUIDANCE", "BENCH_VARIANTS", "OPS", "flop_per_frame",
-    "timing_frames", "TINTS", "timed_pair", "timing_table", "bench_table", "table9_comparison",
+    "timing_frames", "TINTS", "exact_on", "timed_pair", "timing_table", "bench_table", "exactness_table",
+    "table9_comparison",
 ]
 
 #: Guidance keyword arguments of each row of the tables, in the paper's order (:data:`rowlib.study.variants.GUIDANCE`).
@@ -514,6 +515,44 @@ def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VAR
                              fast_mean_us=t_fast.mean_s * 1e6,
                              reference_us=t_ref.median_s * 1e6, speedup=t_ref.median_s / t_fast.median_s,
                              tints=pair.n_tints, exact=pair.exact, n=t_fast.n))
+    return pd.DataFrame(rows)
+
+
+def exactness_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VARIANTS, tints=TINTS,
+                    engines=None, n_frames: int = 16, seed: int = 0, radius_ab=WIDE_RADIUS_AB) -> pd.DataFrame:
+    """Whether every fast engine gives the reference's measurement on every twin frame (:func:`exact_on`).
+
+    Parameters
+    ----------
+    engines : sequence of str, optional
+        The fast engines to check; by default every one installed here
+        (numba where it is, numpy always).
+    size, crop, variants, tints, n_frames, seed, radius_ab
+        As :func:`bench_table` (the same frames).
+
+    Returns
+    -------
+    table : DataFrame
+        One row per (tint, variant, engine): ``tint``, ``algorithm``,
+        ``variant``, ``engine``, ``exact``, ``frames`` and ``tints`` (distinct
+        tints the engine used).
+    """
+    from .._kernels import HAVE_NUMBA
+
+    crop = Crop.maize() if crop is None else crop
+    if engines is None:
+        engines = (("numba",) if HAVE_NUMBA else ()) + ("numpy",)
+    camera = Camera.paper().resized(size)
+    frames, crop_tint = timing_frames(camera, crop, n_frames=n_frames, seed=seed)
+    rows = []
+    for tint in tints:
+        for variant in variants:
+            for engine in engines:
+                fast = Guidance(camera, crop, target_ab=_tint_arg(tint, crop_tint), radius_ab=radius_ab,
+                                engine=engine, **VARIANT_GUIDANCE[tuple(variant)])
+                exact, used = exact_on(fast, frames)
+                rows.append(dict(tint=tint, algorithm=variant[0], variant=variant[1], engine=fast.engine,
+                                 exact=exact, frames=len(frames), tints=len(set(used))))
     return pd.DataFrame(rows)
 
 
