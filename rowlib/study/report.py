@@ -89,6 +89,8 @@ DESCRIPTIONS = [
     ("tables/tuning_moved.csv", "make tune", "each parameter the search moved: CRDA with it and without it"),
     ("tables/tuning_confidence.csv", "make tune", "confidence against CRDA: rank correlation, rejection thresholds"),
     ("tables/tuning_summary.csv", "make tune", "the tuning's headline numbers: scenes, CRBD out of fold, time"),
+    ("tables/table09_timing_auto.csv", "07_timing",
+     "the pattern variants' timings with the automatic tint, reference and fast path"),
     # tables/ -- make whatif: notebook 09 at the check's size (per_offset 12, step 0.02 m, every case)
     ("tables/beyond_yaw_pivot.csv", "make whatif (09_open_choices)", "the reduced check with the rows yawing about five points"),
     ("tables/beyond_yaw_range.csv", "make whatif (09_open_choices)", "the reduced check with smaller yaws of the rows"),
