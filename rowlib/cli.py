@@ -34,13 +34,15 @@ import numpy as np
 from .camera import Camera
 from .crop import Crop
 from .guidance import METHODS, Guidance
+from .measurement import Measurement
 from ._io import atomic_write
 from .sources import MIN_SIZE_PX, ImageFile, open_inputs
+from .temporal import OffsetFilter, TemporalGuidance
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE"]
 
 #: Columns of the output CSV.
-HEADER = ("source", "frame", "time_s", "offset_m", "confidence", "accepted")
+HEADER = ("source", "frame", "time_s", "offset_m", "confidence", "accepted", "filtered_offset_m", "holding")
 
 #: Default rejection thresholds (a frame is accepted when confidence >= the
 #: threshold): the thresholds of results/tables/confidence_thresholds.csv
@@ -229,12 +231,16 @@ Measure the lateral offset of the crop rows on every frame of the inputs
 (De Bortoli et al.: Lab segmentation, then XNOR template matching or a row
 histogram) and write one CSV row per measured frame:
 
-  source, frame, time_s, offset_m, confidence, accepted
+  source, frame, time_s, offset_m, confidence, accepted, filtered_offset_m, holding
 
 offset_m is the offset of the rows in metres (positive: rows to the right;
 0 = camera centred between two rows), time_s is empty for still images,
-accepted is true when confidence >= --min-confidence. A frame that cannot
-be measured has no row; it is named on stderr with the reason.
+accepted is true when confidence >= --min-confidence. filtered_offset_m is
+what a controller should follow (section 3.6): the offset filter's value
+(--offset-filter; without one, the last accepted offset), and holding is
+true while it holds through rejected frames. Each INPUT is filtered as one
+sequence. A frame that cannot be measured has no row; it is named on stderr
+with the reason.
 
 INPUT is any of: image files; folders (their image files, in natural order);
 globs ('frames/*.jpg', quoted; '**' recurses); video files (.mp4, .avi, ...);
@@ -301,6 +307,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fixed target tint (CIE a*, b*) of the crop, e.g. --tint=-40,40 (with '=' when A is "
                         "negative); default: the mean tint of the green, followed from frame to frame "
                         "(a slow mean of each frame's, started anew for each input)")
+    p.add_argument("--mask-frames", type=_positive_int, default=1, metavar="K",
+                   help="average the last K segmented masks before measuring (section 3.6; default 1: none)")
+    p.add_argument("--offset-filter", choices=("none", "kalman", "iir"), default="none",
+                   help="filter of the accepted offsets (section 3.6): kalman (constant velocity, noise from the "
+                        "confidence), iir (the paper's low-coefficient filter), or none (the last accepted offset)")
+    p.add_argument("--fps", type=float, default=10.0,
+                   help="frame rate of still-image sequences, for the offset filter (videos and bags carry their "
+                        "own times; default 10)")
     p.add_argument("--resize", action="store_true",
                    help="resize frames to the camera's size (default: refuse frames of another size)")
     p.add_argument("--overlay", metavar="DIR|FILE.mp4",
@@ -562,6 +576,14 @@ def _measure(args) -> int:
     except ValueError as exc:
         raise UsageError(f"cannot set up the {args.method} method for this camera and crop: {exc}") from None
 
+    if not (math.isfinite(args.fps) and args.fps > 0):
+        raise UsageError(f"--fps must be a positive number, got --fps {args.fps!r}")
+    # gate only ("none"): an IIR of gain 1 takes each accepted offset as it is and holds through the others
+    model, alpha = ("iir", 1.0) if args.offset_filter == "none" else (args.offset_filter, 0.3)
+    stream = TemporalGuidance(guidance, mask_frames=args.mask_frames,
+                              offset_filter=OffsetFilter(1.0 / args.fps, model=model, alpha=alpha,
+                                                         min_confidence=min_conf))
+
     sources, input_notes = open_inputs(args.inputs, topic=args.topic)
     notes += input_notes
     _check_outputs(args, out, overlay_path, sources)
@@ -592,6 +614,8 @@ def _measure(args) -> int:
                 overlay = _PngOverlays(overlay_path, sources)
         for src in sources:
             guidance.reset()            # the automatic tint follows each input on its own
+            stream.reset()              # and so do the masks averaged and the offset filter
+            last_time_s = None
             seen = done.get(src.name, set())
             first = (max(seen) + 1) if (src.live and seen) else 0
             current = src.name
@@ -618,11 +642,18 @@ def _measure(args) -> int:
                              f"the frames' size measures them as they are", bar)
                     interp = cv2.INTER_AREA if fh * fw > camera.height * camera.width else cv2.INTER_LINEAR
                     rgb = cv2.resize(rgb, (camera.width, camera.height), interpolation=interp)
-                m = guidance.measure(rgb)
+                dt_s = None
+                if frame.time_s is not None:
+                    if last_time_s is not None and frame.time_s > last_time_s:
+                        dt_s = frame.time_s - last_time_s
+                    last_time_s = frame.time_s
+                f = stream.measure(rgb, dt_s=dt_s)
+                m = Measurement(f.measured_offset_m, f.confidence)
                 accepted = m.confidence >= min_conf
                 time_s = "" if frame.time_s is None else f"{frame.time_s:.6f}"
                 csv_out.write((frame.source, index, time_s, f"{m.offset_m:.4f}", f"{m.confidence:.4f}",
-                               "true" if accepted else "false"))
+                               "true" if accepted else "false", f"{f.offset_m:.4f}",
+                               "true" if f.holding else "false"))
                 n_ok += 1
                 n_accepted += accepted
                 if overlay is not None:

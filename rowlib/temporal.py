@@ -315,6 +315,8 @@ class TemporalGuidance:
 
     def measure(self, rgb, *, dt_s=None) -> FilteredMeasurement:
         """Filtered offset of one ``(H, W, 3)`` uint8 RGB frame of the stream."""
+        if self.averager.k == 1:     # nothing to average: the guidance's own (fast) path
+            return self.filter(self.guidance.measure(rgb), dt_s=dt_s)
         try:
             mask = self.guidance.segment(rgb)
         except ValueError:  # no vegetation to take a tint from: no pattern

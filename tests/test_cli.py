@@ -570,3 +570,36 @@ def test_help_lists_the_options(capsys):
                    "--debug", "exit status"):
         assert option in text
     assert "auto" not in text.split("--plant-size")[1].split("\n  --")[0]
+
+
+# ---------------------------------------------------------------- temporal filters (section 3.6)
+def test_without_a_filter_the_controller_follows_accepted_frames_and_holds_through_the_others(
+        tmp_path, frames, tint, capsys):
+    soil = np.zeros_like(frames[0]) + np.array([120, 90, 70], np.uint8)   # bare soil: no pattern, confidence 0
+    video = write_mp4(tmp_path / "drive.mp4", [frames[0], soil, frames[1]], fps=5.0)
+    out = tmp_path / "out.csv"
+    status, err = run([video, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--min-confidence", "0.1"],
+                      capsys)
+    assert status == 0, err
+    rows = read_rows(out)
+    assert [r["holding"] for r in rows] == ["false", "true", "false"]
+    assert rows[0]["filtered_offset_m"] == rows[0]["offset_m"]
+    assert rows[1]["filtered_offset_m"] == rows[0]["offset_m"]          # held through the rejected frame
+    assert rows[2]["filtered_offset_m"] == rows[2]["offset_m"]
+
+
+def test_kalman_filter_and_mask_averaging_are_options_of_the_command_line(tmp_path, frames, tint, capsys):
+    video = write_mp4(tmp_path / "drive.mp4", frames, fps=5.0)
+    out = tmp_path / "out.csv"
+    status, err = run([video, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--min-confidence", "0.1",
+                       "--offset-filter", "kalman", "--mask-frames", "2"], capsys)
+    assert status == 0, err
+    rows = read_rows(out)
+    assert rows[0]["filtered_offset_m"] == rows[0]["offset_m"]          # the filter starts at the first frame
+    # afterwards it smooths: the filtered value lies between the previous one and the new measurement
+    prev, new, filt = (float(rows[0]["filtered_offset_m"]), float(rows[1]["offset_m"]),
+                       float(rows[1]["filtered_offset_m"]))
+    assert min(prev, new) - 1e-4 <= filt <= max(prev, new) + 1e-4 and filt != pytest.approx(new, abs=1e-4)
+    for bad in (["--mask-frames", "0"], ["--offset-filter", "median"], ["--fps", "0"]):
+        status, err = run([video, "--crop", "maize", "--out", tmp_path / "x.csv", *bad], capsys)
+        assert status == 2 and bad[0] in err

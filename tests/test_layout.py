@@ -73,7 +73,7 @@ def test_core_imports_only_numpy_opencv_scipy(path):
 
 
 def test_importing_the_core_loads_no_twin_study_or_pandas():
-    code = ("import sys, rowlib, rowlib.guidance, rowlib.selfcal, rowlib._fast;"
+    code = ("import sys, rowlib, rowlib.guidance, rowlib.selfcal, rowlib._fast, rowlib.temporal;"
             "print(' '.join(sorted(sys.modules)))")
     loaded = set(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                                 text=True, cwd=ROWLIB.parent).stdout.split())
