@@ -236,9 +236,7 @@ class Guidance:
         self._check_pattern()
         if self._fast is None:
             return self.algorithm.analysed(self.segment(rgb))
-        self._check(rgb)
-        if self._tint(rgb) is None:
-            raise ValueError("analysed: no tint yet (no vegetation found in the frames so far); pass target_ab")
+        self._tinted(rgb, "analysed")
         return self._fast.analysed(rgb)
 
     def scores(self, rgb) -> np.ndarray:
@@ -251,12 +249,16 @@ class Guidance:
         self._check_pattern()
         if self._fast is None:
             return self.algorithm.scores_reference(self.segment(rgb))
-        self._check(rgb)
-        if self._tint(rgb) is None:
-            raise ValueError("scores: no tint yet (no vegetation found in the frames so far); pass target_ab")
+        self._tinted(rgb, "scores")
         return self._fast.scores(rgb)
 
     # ------------------------------------------------------------------ internals
+    def _tinted(self, rgb, caller: str):
+        """Check ``rgb`` and follow the tint on it; raise if no tint is known yet (for ``caller``)."""
+        self._check(rgb)
+        if self._tint(rgb) is None:
+            raise ValueError(f"{caller}: no tint yet (no vegetation found in the frames so far); pass target_ab")
+
     def _check(self, rgb):
         check_rgb(rgb)
         if rgb.shape[:2] != self.camera.size:
