@@ -1,32 +1,10 @@
-import dataclasses
-import math
-import multiprocessing
-import os
-import signal
-import subprocess
-import sys
-import textwrap
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
-import pandas as pd
 import pytest
 
-import rowlib.camera
-import rowlib.twin
-import rowlib.study.sweeps as ex
-from rowlib.study.crbd import DEFAULT_CRBD_DIR
-from rowlib import Camera, Crop
-from rowlib.twin import FieldTwin
 from rowlib.study.analyses import (CONFIDENCE_SETTINGS, band_cover, pattern_confidence_ceiling, plant_noise_scatter,
                                     yaw_sensitivity)
-from rowlib.study.sweeps import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.multiband import MultiBandHistogram
-from rowlib.pattern import PatternMatcher
-from rowlib.single_histogram import SingleHistogram
+from rowlib.study.sweeps import Variant
 
-COLUMNS = ["crop", "condition", "offset_m", "algorithm", "variant", "options", "index", "estimate_m", "confidence"]
-TINY_VARIANTS = (Variant("Pattern", "20 Lines"), Variant("Hist", "No Dist."))
 
 
 def test_yaw_sensitivity_finds_where_a_method_measures():

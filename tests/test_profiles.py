@@ -1,31 +1,9 @@
-import dataclasses
-import math
-import multiprocessing
-import os
-import signal
-import subprocess
-import sys
-import textwrap
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
-import pandas as pd
 import pytest
 
-import rowlib.camera
-import rowlib.twin
-import rowlib.study.sweeps as ex
 from rowlib.study import crbd
-from rowlib import Camera, Crop
-from rowlib.twin import FieldTwin
 from rowlib.study.profiles import folded_profile, profile_shape, profile_summary, row_profiles
-from rowlib.study.sweeps import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
-from rowlib.multiband import MultiBandHistogram
-from rowlib.pattern import PatternMatcher
-from rowlib.single_histogram import SingleHistogram
 
-COLUMNS = ["crop", "condition", "offset_m", "algorithm", "variant", "options", "index", "estimate_m", "confidence"]
-TINY_VARIANTS = (Variant("Pattern", "20 Lines"), Variant("Hist", "No Dist."))
 
 
 def test_folded_profile_bins_the_cover_by_phase():

@@ -1,5 +1,4 @@
 import dataclasses
-import math
 import multiprocessing
 import os
 import signal
@@ -15,9 +14,7 @@ import pytest
 import rowlib.camera
 import rowlib.twin
 import rowlib.study.sweeps as ex
-from rowlib.study.crbd import DEFAULT_CRBD_DIR
 from rowlib import Camera, Crop
-from rowlib.twin import FieldTwin
 from rowlib.study.sweeps import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
