@@ -110,7 +110,7 @@ class TwinImage:
 class _Sprite:
     """An RGBA sprite with a small pyramid for cheap, alias-free down-scaling."""
 
-    __slots__ = ("levels", "aspect")
+    __slots__ = ("levels", "aspect", "_heights")
 
     def __init__(self, rgba: np.ndarray):
         levels = [rgba]
@@ -120,6 +120,7 @@ class _Sprite:
                                      interpolation=cv2.INTER_AREA))
         self.levels = levels
         self.aspect = rgba.shape[1] / rgba.shape[0]
+        self._heights = [img.shape[0] for img in levels]
 
     def level_for(self, height_px: float) -> np.ndarray:
         """The pyramid level nearest to ``height_px`` (scale factor within 0.71-1.41).
@@ -128,8 +129,8 @@ class _Sprite:
         halves a sprite would drop them, and the plants' pixel cover would
         then depend on the image resolution.
         """
-        ratios = [abs(math.log(img.shape[0] / height_px)) for img in self.levels]
-        return self.levels[int(np.argmin(ratios))]
+        ratios = [abs(math.log(h / height_px)) for h in self._heights]
+        return self.levels[ratios.index(min(ratios))]     # the first of equal ratios, as np.argmin
 
 
 def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
@@ -417,9 +418,10 @@ class FieldTwin:
         inter_row = self._inter_row(offset_m, tan_yaw)
 
         plants, counts = self._plant_items(rng, offset_m, tan_yaw)
-        weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row)
+        placed = {}                      # the weeds' placements, computed once
+        weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row, placed)
 
-        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng)
+        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng, placed)
 
         n_inter = max(int(inter_row.sum()), 1)
         params = dict(
@@ -443,7 +445,7 @@ class FieldTwin:
         dist_row = self.crop.distance_to_rows_m(row_x)
         return np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
 
-    def _paint_view(self, rgb, items, rng):
+    def _paint_view(self, rgb, items, rng, placed=None):
         """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
 
         Parameters
@@ -454,6 +456,8 @@ class FieldTwin:
             Billboards (see :meth:`_billboards`), in any order.
         rng : numpy.random.Generator
             Draws the shade, the flare and the sensor noise.
+        placed : dict, optional
+            :meth:`_place` of some items by ``id(item)``, already computed.
 
         Returns
         -------
@@ -465,8 +469,9 @@ class FieldTwin:
         ch, cw = self._canvas_size
         items = sorted(items, key=lambda it: -it[0])  # far to near
         label = np.zeros((ch, cw), np.uint8)  # 1 crop, 2 weed
+        placed = {} if placed is None else placed
         for item in items:
-            self._paint(rgb, label, item)
+            self._paint(rgb, label, item, placed.get(id(item)))
 
         shade = flare = False
         if self.shading:
@@ -724,8 +729,13 @@ class FieldTwin:
                  float(h_px[i]), float(ut[i] - ub[i]), float(angle[i]), bool(flip[i]), tint[i])
                 for i in np.flatnonzero(ok)]
 
-    def _weed_items(self, rng, offset_m, tan_yaw, inter_row):
-        """Weeds in the inter-row until they cover ``weed_cover`` of its pixels."""
+    def _weed_items(self, rng, offset_m, tan_yaw, inter_row, placed=None):
+        """Weeds in the inter-row until they cover ``weed_cover`` of its pixels.
+
+        ``placed``, a dict, receives each weed's :meth:`_place` by ``id(item)``,
+        for :meth:`_paint_view` to paint it without warping it again.
+        """
+        placed = {} if placed is None else placed
         target = self.weed_cover
         if target <= 0:
             return [], 0
@@ -749,7 +759,8 @@ class FieldTwin:
             h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance
             new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
             for it in new:
-                self._paint(None, covered, it)
+                placed[id(it)] = self._place(it, covered.shape)   # painted again, from here, in the view
+                self._paint(None, covered, it, placed[id(it)])
             items += new
             area = int(np.count_nonzero((covered > 0) & inter_row))
             if area >= target * n_inter:
@@ -759,8 +770,22 @@ class FieldTwin:
             batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
         return items, area
 
-    def _paint(self, rgb, label, item):
-        """Paste one billboard sprite (affine warp of its pyramid level) into the canvas."""
+    def _paint(self, rgb, label, item, placed=None):
+        """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known)."""
+        placed = self._place(item, label.shape) if placed is None else placed
+        if placed is False:
+            return
+        x0, y0, x1, y1, patch, alpha = placed
+        # np.copyto with where= writes the sprite's pixels without building index arrays
+        np.copyto(label[y0:y1, x0:x1], item[1], where=alpha)
+        if rgb is not None:
+            colour = patch[..., :3].astype(np.float32)
+            colour *= np.asarray(item[10], np.float32)
+            np.copyto(rgb[y0:y1, x0:x1], colour, where=alpha[..., None])
+
+    def _place(self, item, shape):
+        """Where one billboard lands on a canvas of ``shape``: (x0, y0, x1, y1, patch, alpha), or False
+        when none of it does (the affine warp of its pyramid level, RGBA, and its opaque pixels)."""
         _, lab, sprite, ub, vb, w_px, h_px, lean_px, angle, flip, tint = item
         src = sprite.level_for(h_px)
         sh, sw = src.shape[:2]
@@ -771,27 +796,30 @@ class FieldTwin:
         # up axis along the plant's leaning vertical, a small random rotation about
         # the base, then put at (ub, vb)
         up_u, up_v = lean_px, -math.sqrt(max(h_px * h_px - lean_px * lean_px, 0.0))
-        A0 = np.array([[fl * w_px / sw, -up_u / sh], [0.0, -up_v / sh]])
-        A = np.array([[ca, -sa], [sa, ca]]) @ A0
-        t = np.array([ub, vb]) - A @ np.array([sw / 2.0, float(sh)])
-        corners = A @ np.array([[0, sw, sw, 0], [0, 0, sh, sh]], float) + t[:, None]
-        ch, cw = label.shape
-        x0 = max(int(math.floor(corners[0].min())), 0)
-        x1 = min(int(math.ceil(corners[0].max())) + 1, cw)
-        y0 = max(int(math.floor(corners[1].min())), 0)
-        y1 = min(int(math.ceil(corners[1].max())) + 1, ch)
+        # A = R(angle) @ A0 and t = (ub, vb) - A @ (sw/2, sh), in Python floats (2 x 2: numpy costs more
+        # in calls than it saves)
+        a00, a01, a11 = fl * w_px / sw, -up_u / sh, -up_v / sh
+        m00, m01 = ca * a00, ca * a01 - sa * a11
+        m10, m11 = sa * a00, sa * a01 + ca * a11
+        hw, fh = sw / 2.0, float(sh)
+        t0 = ub - (m00 * hw + m01 * fh)
+        t1 = vb - (m10 * hw + m11 * fh)
+        cu = (t0, m00 * sw + t0, m00 * sw + m01 * sh + t0, m01 * sh + t0)
+        cv = (t1, m10 * sw + t1, m10 * sw + m11 * sh + t1, m11 * sh + t1)
+        ch, cw = shape
+        x0 = max(int(math.floor(min(cu))), 0)
+        x1 = min(int(math.ceil(max(cu))) + 1, cw)
+        y0 = max(int(math.floor(min(cv))), 0)
+        y1 = min(int(math.ceil(max(cv))) + 1, ch)
         if x1 <= x0 or y1 <= y0:
-            return
-        M = np.hstack([A, (t - [x0, y0])[:, None]])
+            return False
+        M = np.array([[m00, m01, t0 - x0], [m10, m11, t1 - y0]])
         patch = cv2.warpAffine(src, M, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
         alpha = patch[..., 3] > 127
         if not alpha.any():
-            return
-        label[y0:y1, x0:x1][alpha] = lab
-        if rgb is not None:
-            colour = patch[..., :3].astype(np.float32) * np.asarray(tint, np.float32)
-            rgb[y0:y1, x0:x1][alpha] = colour[alpha]
+            return False
+        return x0, y0, x1, y1, patch, alpha
 
     def _light(self, rgb, rng):
         """Partial shadow (a soft-edged half-plane) and light flare, in place."""
