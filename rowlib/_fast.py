@@ -151,7 +151,7 @@ class FastPath:
         self._vsum = np.empty((n_rows, n_med, w), sum_dtype)
         self._hsum = np.empty((n_rows * n_med, w), sum_dtype)
         # templates packed into 64-bit words once; padding bits are 0 in both operands
-        n_off = pm.offsets_m.size
+        n_off = pm.templates.shape[0]                    # offsets, times the banks of plant_size="auto"
         n_bits = n_rows * w
         n_words = -(-n_bits // 64)
         packed = np.zeros((n_off, n_words * 8), np.uint8)
@@ -218,7 +218,7 @@ class FastPath:
 
         Returns
         -------
-        scores : (n_offsets,) int64 ndarray
+        scores : (n_templates,) int64 ndarray
         """
         if self._fused:
             self._kernel(self._windows(rgb))

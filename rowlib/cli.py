@@ -172,14 +172,14 @@ def load_crop(value: str) -> Crop:
 
 # ---------------------------------------------------------------------------- argument parsing
 def _plant_size(text: str):
-    if text == "nominal":
-        return None
+    if text in ("nominal", "auto"):
+        return text
     try:
         h, w = (float(p) for p in text.lower().split("x"))
         if not (math.isfinite(h) and math.isfinite(w)):
             raise ValueError
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'nominal' or HEIGHTxWIDTH in metres (e.g. 0.5x0.4), "
+        raise argparse.ArgumentTypeError(f"expected 'nominal', 'auto' or HEIGHTxWIDTH in metres (e.g. 0.5x0.4), "
                                          f"got {text!r}") from None
     return h, w
 
@@ -299,8 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "multiband: histograms of image bands")
     p.add_argument("--lines", type=_lines, metavar="N|all",
                    help="image rows the pattern method analyses (default 20, as the paper)")
-    p.add_argument("--plant-size", type=_plant_size, default=None, metavar="nominal|HEIGHTxWIDTH",
-                   help="plant height and width in metres (e.g. 0.5x0.4) instead of the crop's (nominal)")
+    p.add_argument("--plant-size", type=_plant_size, default="nominal", metavar="nominal|auto|HEIGHTxWIDTH",
+                   help="the pattern templates' plant volume: the crop's (nominal, the default), estimated from "
+                        "each frame (auto), or a height and width in metres (e.g. 0.5x0.4)")
     p.add_argument("--min-confidence", type=_fraction, metavar="X",
                    help="accept a frame when confidence >= X (default: per method, see below)")
     p.add_argument("--tint", type=_tint, metavar="A,B",
@@ -561,17 +562,21 @@ def _measure(args) -> int:
             _err("rowlib measure: note: no --camera given: using the paper's camera (1.1 m high, 45 deg tilt, "
                  "field of view 45 x 60 deg, 240 x 320 px, its barrel lens); offsets are right only for that geometry")
     crop = load_crop(args.crop)
-    if args.plant_size is not None:
+    if isinstance(args.plant_size, tuple):
         try:
             crop = dataclasses.replace(crop, plant_height_m=args.plant_size[0], plant_width_m=args.plant_size[1])
         except ValueError as exc:
             raise UsageError(f"--plant-size {args.plant_size[0]:g}x{args.plant_size[1]:g}: {exc}") from None
+    if args.plant_size == "auto" and args.method != "pattern":
+        raise UsageError(f"--plant-size auto is for the pattern method, not --method {args.method}")
     if args.lines is not None and args.method != "pattern":
         raise UsageError(f"--lines is for the pattern method, not --method {args.method}")
     lines = 20 if args.lines is None and args.method == "pattern" else args.lines
     min_conf = DEFAULT_MIN_CONFIDENCE[args.method] if args.min_confidence is None else args.min_confidence
     try:
         options = {"lines": lines} if args.method == "pattern" else {}
+        if args.plant_size == "auto":
+            options["plant_size"] = "auto"
         guidance = Guidance(camera, crop, method=args.method, target_ab=args.tint, **options)
     except ValueError as exc:
         raise UsageError(f"cannot set up the {args.method} method for this camera and crop: {exc}") from None

@@ -86,7 +86,8 @@ class Guidance:
         (``"numpy"``); ``"auto"`` is numba where it is installed, else numpy.
         For a given tint every engine gives the same measurement, bit for bit.
     **options
-        Passed to the algorithm (e.g. ``median``, ``dilate``, ``bands``).
+        Passed to the algorithm (e.g. ``median``, ``dilate``, ``bands``;
+        ``plant_size="auto"`` for templates that follow the plants' size).
 
     Attributes
     ----------
@@ -244,7 +245,7 @@ class Guidance:
 
         Returns
         -------
-        scores : (n_offsets,) int64 ndarray
+        scores : (n_templates,) int64 ndarray (one per offset, bank after bank with plant_size="auto")
         """
         self._check_pattern()
         if self._fast is None:

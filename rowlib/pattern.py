@@ -15,6 +15,14 @@ and its two neighbours where the candidate steps are uniform (this refinement
 is ours: it removes the 1 cm quantisation of the bank). The confidence is
 Eq. (2): (max - min) / (max + min) of the scores over the offsets.
 
+Robust to the plant-size guess (beyond the paper): with ``plant_size="auto"``
+the bank holds the templates of several plant volumes, the crop's scaled by
+each of :data:`SIZE_FACTORS`, and each frame is read with the volume whose
+best template agrees with the most pixels. Since the XNOR score of a template
+counts its pixels that are plant plus the others that are soil, the volume
+that scores best is the one that holds the pixels more often plant than soil:
+the plants' own size, estimated from the frame and nothing else.
+
 To save work the analysis can be limited to ``lines`` equally spaced image
 rows; the mask is then median filtered and dilated only around those rows
 (section 2.3.4), so that the analysed rows carry information from the rows in
@@ -36,10 +44,15 @@ from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement, check_algorithm_mask
 
-__all__ = ["PatternMatcher", "template_offsets", "PROFILES"]
+__all__ = ["PatternMatcher", "template_offsets", "PROFILES", "PLANT_SIZES", "SIZE_FACTORS"]
 
 #: Cross-sections of the plant volume around a sowing line.
 PROFILES = ("ellipse", "box", "diamond")
+#: How :class:`PatternMatcher` takes the plant volume (``plant_size``).
+PLANT_SIZES = ("nominal", "auto")
+#: Factors on the nominal plant volume (height and width) of ``plant_size="auto"``:
+#: 0.4 to 1.6 in steps of 15 %, around the crop's nominal size.
+SIZE_FACTORS = tuple(round(0.4 * 1.15 ** k, 3) for k in range(11))
 #: Heights sampled along each ray through the plant layer when building templates.
 _N_HEIGHTS = 16
 
@@ -94,6 +107,14 @@ class PatternMatcher:
         ``plants="flat"``).
     offsets_m : array_like, optional
         Candidate offsets; by default :func:`template_offsets`.
+    plant_size : {"nominal", "auto"}
+        ``"nominal"`` (the paper): the templates of the plant volume above.
+        ``"auto"`` (beyond the paper): templates of that volume scaled by
+        each of ``size_factors``, and each frame read with the volume that
+        scores best (module docstring); :attr:`templates` then stacks the
+        banks, one per factor.
+    size_factors : sequence of float, optional
+        The factors of ``plant_size="auto"``; :data:`SIZE_FACTORS` by default.
 
     Examples
     --------
@@ -103,7 +124,8 @@ class PatternMatcher:
     """
 
     def __init__(self, camera: Camera, crop: Crop, *, lines=None, median=None, dilate=None,
-                 plant_height_m=None, plant_width_m=None, offsets_m=None, profile="ellipse"):
+                 plant_height_m=None, plant_width_m=None, offsets_m=None, profile="ellipse",
+                 plant_size="nominal", size_factors=None):
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
@@ -121,7 +143,8 @@ class PatternMatcher:
         if median and median % 2 == 0:
             raise ValueError(f"median must be odd (or 0 for off), got median={median!r}")
         check_choice(profile, "profile", PROFILES)
-        self.profile = profile
+        check_choice(plant_size, "plant_size", PLANT_SIZES)
+        self.profile, self.plant_size = profile, plant_size
         self.camera, self.crop = camera, crop
         self.lines, self.median, self.dilate = lines, int(median), int(dilate)
         self.plant_height_m = crop.plant_height_m if plant_height_m is None else float(plant_height_m)
@@ -140,8 +163,28 @@ class PatternMatcher:
             raise ValueError("offsets_m must hold at least 3 finite offsets")
         self.rows = (np.arange(h) if lines is None
                      else np.floor((np.arange(lines) + 0.5) * h / lines).astype(np.intp))
-        self.templates = self._build_templates()          # (n_offsets, n_rows, W) bool
-        flat = self.templates.reshape(self.offsets_m.size, -1)
+        if plant_size == "nominal":
+            if size_factors is not None:
+                raise ValueError("size_factors is for plant_size='auto' only")
+            self.size_factors = (1.0,)
+        else:
+            factors = SIZE_FACTORS if size_factors is None else size_factors
+            try:
+                factors = tuple(float(f) for f in factors)
+            except (TypeError, ValueError):
+                raise ValueError(f"size_factors must be a sequence of numbers, got size_factors={size_factors!r}") from None
+            if not factors or not all(np.isfinite(f) and f > 0 for f in factors):
+                raise ValueError(f"size_factors must hold positive finite factors, got size_factors={size_factors!r}")
+            too_wide = [f for f in factors if not self.plant_width_m * f < crop.row_spacing_m
+                        or not self.plant_height_m * f < camera.height_m]
+            if too_wide:
+                raise ValueError(f"size_factors {too_wide} make the plants wider than the row spacing "
+                                 f"{crop.row_spacing_m} m or taller than the camera {camera.height_m} m")
+            self.size_factors = factors
+        # (n_banks * n_offsets, n_rows, W) bool: one bank of offsets per plant volume
+        self.templates = np.concatenate([self._build_templates(self.plant_height_m * f, self.plant_width_m * f)
+                                         for f in self.size_factors])
+        flat = self.templates.reshape(self.templates.shape[0], -1)
         self._n_pixels = flat.shape[1]
         self._packed = np.packbits(flat, axis=1)           # bits, built once
         steps = np.diff(self.offsets_m)
@@ -153,9 +196,8 @@ class PatternMatcher:
         self._kernel = (np.ones((self.dilate, self.dilate), np.uint8) if self.dilate > 1 else None)
 
     # ------------------------------------------------------------------ templates
-    def _build_templates(self):
+    def _build_templates(self, h_m, w_m):
         cam = self.camera
-        h_m, w_m = self.plant_height_m, self.plant_width_m
         uu, vv = np.meshgrid(np.arange(cam.width, dtype=float), self.rows.astype(float))
         rays = cam.pixel_rays(uu, vv, distorted=True)
         down = rays[..., 2] < 0
@@ -223,7 +265,8 @@ class PatternMatcher:
 
         Returns
         -------
-        scores : (n_offsets,) int64 ndarray
+        scores : (n_templates,) int64 ndarray
+            One per offset, bank after bank with ``plant_size="auto"``.
         """
         return self._packed_scores(self.analysed(mask))
 
@@ -256,9 +299,20 @@ class PatternMatcher:
             return NO_PATTERN
         return self._from_scores(self._packed_scores(rows))
 
-    def _from_scores(self, scores) -> Measurement:
-        # Python floats from here on: the same IEEE arithmetic as numpy's float64, less overhead
+    def best_bank(self, scores) -> int:
+        """Index in :attr:`size_factors` of the plant volume whose best template scores highest."""
         scores = np.asarray(scores)
+        if len(self.size_factors) == 1:
+            return 0
+        return int(np.argmax(scores.reshape(len(self.size_factors), -1).max(axis=1)))
+
+    def _from_scores(self, scores) -> Measurement:
+        scores = np.asarray(scores)
+        if len(self.size_factors) > 1:
+            n = self.offsets_m.size
+            b = self.best_bank(scores)
+            scores = scores[b * n:(b + 1) * n]
+        # Python floats from here on: the same IEEE arithmetic as numpy's float64, less overhead
         k = int(np.argmax(scores))
         hi, lo = float(scores[k]), float(scores.min())
         offsets = self._offsets_list

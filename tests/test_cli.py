@@ -524,7 +524,18 @@ def test_crop_file_and_plant_size(tmp_path, frames, tint, capsys):
     assert status == 2 and "unknown key 'colour'" in err
 
 
+def test_plant_size_auto_measures_as_guidance_with_automatic_templates(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "o.csv"
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--plant-size", "auto", "--out", out, tint_arg(tint),
+                       "--quiet"], capsys)
+    assert status == 0, err
+    expected = Guidance(Camera.paper(), Crop.maize(), lines=20, target_ab=tint, plant_size="auto").measure(frames[0])
+    assert float(read_rows(out)[0]["offset_m"]) == pytest.approx(expected.offset_m, abs=5e-5)
+
+
 @pytest.mark.parametrize("args, message", [
+    (["--method", "single", "--plant-size", "auto"], "--plant-size auto is for the pattern method"),
     (["--lines", "0"], "--lines"),
     (["--tint", "green"], "--tint"),
     (["--plant-size", "big"], "--plant-size"),

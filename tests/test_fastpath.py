@@ -69,6 +69,18 @@ def test_fast_measure_equals_reference_for_every_variant(cam, field_sets, varian
     assert n_checked == 48
 
 
+@pytest.mark.parametrize("lines", [None, 20])
+def test_fast_measure_with_automatic_plant_size_equals_reference(cam, field_sets, lines, engine):
+    (tint, frames) = field_sets[("maize", 0.05, 0.05)]
+    kwargs = dict(method="pattern", lines=lines, plant_size="auto", target_ab=tint, radius_ab=WIDE_RADIUS_AB)
+    fast = Guidance(cam, Crop.maize(), engine=engine, **kwargs)
+    ref = Guidance(cam, Crop.maize(), engine="reference", **kwargs)
+    for rgb in frames:
+        assert fast.measure(rgb) == ref.measure(rgb)
+        assert np.array_equal(fast.scores(rgb), ref.scores(rgb))
+    assert fast.algorithm.templates.shape[0] == 11 * fast.algorithm.offsets_m.size
+
+
 # ---------------------------------------------------------------------- measurements, automatic tint
 @pytest.mark.parametrize("variant", list(VARIANT_KWARGS), ids=lambda v: f"{v[0]}-{v[1]}")
 def test_auto_tint_measure_equals_reference_with_the_tint_used(cam, field_sets, variant, engine):

@@ -7,6 +7,8 @@ from rowlib.twin import FieldTwin
 from rowlib.measurement import NO_PATTERN
 from rowlib.pattern import PatternMatcher, template_offsets
 
+from helpers import ground_rows
+
 
 @pytest.fixture(scope="module")
 def pm_all(cam, soy):
@@ -245,3 +247,41 @@ def test_camera_and_crop_must_have_their_types(cam, soy):
         PatternMatcher("paper", soy)
     with pytest.raises(TypeError, match="crop"):
         PatternMatcher(cam, "soybean")
+
+
+# ---------------------------------------------------------------- plant_size="auto"
+def test_auto_stacks_one_bank_of_templates_per_size_factor(cam, soy):
+    auto = PatternMatcher(cam, soy, lines=10, plant_height_m=0.0, plant_size="auto", size_factors=(0.5, 1.0))
+    nominal = PatternMatcher(cam, soy, lines=10, plant_height_m=0.0)
+    half = PatternMatcher(cam, soy, lines=10, plant_height_m=0.0, plant_width_m=0.5 * soy.plant_width_m)
+    n = nominal.offsets_m.size
+    assert auto.templates.shape == (2 * n,) + nominal.templates.shape[1:]
+    assert np.array_equal(auto.templates[:n], half.templates)
+    assert np.array_equal(auto.templates[n:], nominal.templates)
+
+
+@pytest.mark.parametrize("true_factor", [0.5, 1.2])
+def test_auto_reads_rows_narrower_or_wider_than_nominal_with_their_own_width(ideal, soy, true_factor):
+    # rows that fill ground bands 0.5 or 1.2 times the crop's plant width: the nominal template
+    # scores best with the band of the true width, and measures the offset as well as it
+    mask = ground_rows(ideal, soy.row_spacing_m, 0.05, distorted=False,
+                       half_width_m=true_factor * soy.plant_width_m / 2)
+    factors = (0.5, 0.8, 1.0, 1.2)
+    auto = PatternMatcher(ideal, soy, plant_height_m=0.0, plant_size="auto", size_factors=factors)
+    assert auto.size_factors[auto.best_bank(auto.scores(mask))] == true_factor
+    true = PatternMatcher(ideal, soy, plant_height_m=0.0, plant_width_m=true_factor * soy.plant_width_m)
+    assert auto.measure(mask) == true.measure(mask)
+    assert auto.measure(mask).offset_m == pytest.approx(0.05, abs=0.003)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(plant_size="big"), "plant_size"),
+    (dict(plant_size="auto", size_factors=()), "size_factors"),
+    (dict(plant_size="auto", size_factors=(1.0, -0.5)), "size_factors"),
+    (dict(plant_size="auto", size_factors="wide"), "size_factors"),
+    (dict(plant_size="auto", size_factors=(1.0, 3.0)), "size_factors"),
+    (dict(size_factors=(1.0, 2.0)), "size_factors"),
+])
+def test_bad_plant_size_options_raise_value_error_naming_them(cam, soy, kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        PatternMatcher(cam, soy, lines=10, **kwargs)

@@ -287,3 +287,18 @@ def test_histogram_variants_take_the_peak_option(algorithm):
     variant = Variant(algorithm, "No Dist.").with_options(peak="maximum")
     assert make_algorithm(variant, camera, crop).peak == "maximum"
 
+
+
+def test_twin_plant_scale_scales_the_twins_plants_and_not_the_methods():
+    base = Sweep("soybean", "weed_5", (0.0,), per_offset=2, variants=(Variant("Pattern", "20 Lines"),))
+    big = dataclasses.replace(base, twin_plant_scale=1.3)
+    twin, _, algorithms = ex._setup(big)
+    soy = Crop.soybean()
+    assert twin.crop.plant_width_m == pytest.approx(1.3 * soy.plant_width_m)
+    assert twin.crop.plant_height_m == pytest.approx(1.3 * soy.plant_height_m)
+    assert algorithms[0][1].plant_width_m == ex._setup(base)[2][0][1].plant_width_m
+    assert big.key(0.0) != base.key(0.0)
+    with pytest.raises(ValueError, match="twin_plant_scale"):
+        dataclasses.replace(base, twin_plant_scale=-1.0)
+    with pytest.raises(ValueError, match="twin_plant_scale"):
+        dataclasses.replace(base, twin_plant_scale=3.0)     # plants wider than the rows are apart

@@ -33,7 +33,7 @@ from .sweeps import Sweep, _setup, run_sweeps
 from .variants import VARIANTS
 
 __all__ = ["yaw_sensitivity", "plant_noise_scatter", "PLANT_NOISE_SETTINGS", "pattern_confidence_ceiling",
-           "band_cover", "CONFIDENCE_SETTINGS", "error_tails"]
+           "band_cover", "CONFIDENCE_SETTINGS", "error_tails", "PLANT_SIZE_TEMPLATES", "plant_size_robustness"]
 
 
 #: The twins of :func:`plant_noise_scatter`: label -> FieldTwin parameters changed.
@@ -224,3 +224,58 @@ def error_tails(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, wo
     rows = run_sweeps(paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed), workers=workers,
                       progress=progress)
     return error_tail(rows)
+
+
+#: The templates of :func:`plant_size_robustness`: label -> options of the pattern variants
+#: (``None``: scaled with the twin's plants, the template of the true size).
+PLANT_SIZE_TEMPLATES = {"nominal": {}, "true size": None, "auto": {"plant_size": "auto"}}
+
+
+def plant_size_robustness(crop: str, *, scales=(0.6, 0.8, 1.0, 1.2, 1.4), condition: str = "weed_5",
+                          per_offset: int = 12, step_m: float = 0.02, seed: int = 0, lines=(None, 20),
+                          workers: int | None = None, cache_dir=None) -> pd.DataFrame:
+    """The pattern method on twins whose plants are not the crop's nominal size (beyond the paper).
+
+    For each factor of ``scales`` the twin's plants (height and width) are
+    scaled by it (:attr:`Sweep.twin_plant_scale`) while the methods keep the
+    crop's nominal numbers, and the pattern method reads the frames with three
+    templates: the crop's nominal volume (what the paper's method knows), the
+    true volume (scaled with the plants: the best a user can know), and
+    ``plant_size="auto"`` (:class:`~rowlib.pattern.PatternMatcher`: the volume
+    estimated from each frame).
+
+    Returns
+    -------
+    table : DataFrame
+        Index (variant, plant_scale, template); the metrics of
+        :func:`~rowlib.study.metrics.summarize`, and ``precision_vs_true``:
+        the precision over that of the true-size template at the same scale.
+    """
+    from .metrics import summarize
+    from .sweeps import offsets_for
+    from ..crop import Crop
+
+    labels = {None: "All Lines", 20: "20 Lines", 10: "10 Lines"}
+    rows = []
+    offsets = offsets_for(Crop.by_name(crop), step_m=step_m)
+    for scale in scales:
+        variants, names = [], {}
+        for n_lines in lines:
+            base = next(v for v in VARIANTS if v.algorithm == "Pattern" and v.variant == labels[n_lines])
+            for name, options in PLANT_SIZE_TEMPLATES.items():
+                if options is None:
+                    options = dict(plant_height_factor=float(scale), plant_width_factor=float(scale))
+                v = base.with_options(**options) if options else base
+                variants.append(v)
+                names[(v.variant, v.options_label)] = name
+        sweep = Sweep(crop, condition, offsets, per_offset=per_offset, seed=seed, variants=tuple(variants),
+                      twin_plant_scale=None if scale == 1.0 else float(scale))
+        df = run_sweeps([sweep], workers=workers, cache_dir=cache_dir, progress=False)
+        table = summarize(df, by=("variant", "options"))
+        for (variant, options), metrics in table.iterrows():
+            rows.append(dict(variant=variant, plant_scale=float(scale), template=names[(variant, options)],
+                             **metrics.to_dict()))
+    out = pd.DataFrame(rows).set_index(["variant", "plant_scale", "template"]).sort_index()
+    true = out.xs("true size", level="template")["precision_mm"]
+    out["precision_vs_true"] = [p / true.loc[(v, s)] for (v, s, _), p in out["precision_mm"].items()]
+    return out

@@ -90,7 +90,8 @@ class Sweep:
     seed, so those three are not set through ``twin``. ``lens_dist`` changes
     the camera's lens and ``plant_scale`` the crop's plants, in the twin and
     for the methods alike (None keeps :meth:`Camera.paper`'s lens and the
-    crop's own size).
+    crop's own size). ``twin_plant_scale`` scales the twin's plants only: the
+    methods keep the crop's nominal numbers (a wrong guess of the plants).
     """
 
     crop: str
@@ -104,6 +105,7 @@ class Sweep:
     twin: TwinConfig = TwinConfig()
     lens_dist: tuple | None = None      # (k1, k2, p1, p2, k3); None: Camera.paper()'s lens (PAPER_DIST)
     plant_scale: float | None = None    # factor on the crop's plant height and width; None: the crop's own
+    twin_plant_scale: float | None = None   # factor on the twin's plants only; None: as the methods' crop
 
     def __post_init__(self):
         check_choice(self.condition, "condition", sorted(CONDITIONS))
@@ -132,6 +134,13 @@ class Sweep:
             except ValueError as exc:
                 raise ValueError(f"plant_scale={self.plant_scale!r} makes the {self.crop} plants too wide: "
                                  f"{exc}") from None
+        if self.twin_plant_scale is not None:
+            object.__setattr__(self, "twin_plant_scale", check_positive(self.twin_plant_scale, "twin_plant_scale"))
+            try:
+                self.twin_crop_model()
+            except ValueError as exc:
+                raise ValueError(f"twin_plant_scale={self.twin_plant_scale!r} makes the {self.crop} plants too "
+                                 f"wide: {exc}") from None
 
     def twin_config(self) -> TwinConfig:
         """The twin's settings with the sweep's condition and seed."""
@@ -149,8 +158,18 @@ class Sweep:
         return dataclasses.replace(crop, plant_height_m=crop.plant_height_m * self.plant_scale,
                                    plant_width_m=crop.plant_width_m * self.plant_scale)
 
+    def twin_crop_model(self) -> Crop:
+        """The twin's :class:`~rowlib.crop.Crop`: :meth:`crop_model` with its plants scaled by ``twin_plant_scale``."""
+        crop = self.crop_model()
+        if self.twin_plant_scale is None:
+            return crop
+        return dataclasses.replace(crop, plant_height_m=crop.plant_height_m * self.twin_plant_scale,
+                                   plant_width_m=crop.plant_width_m * self.twin_plant_scale)
+
     def key(self, offset_m: float) -> str:
         spec = dataclasses.asdict(self) | {"offsets_m": None, "offset_m": offset_m, "code": code_fingerprint()}
+        if spec["twin_plant_scale"] is None:      # the keys of the sweeps that do not set it, as before it existed
+            del spec["twin_plant_scale"]
         spec["variants"] = [dataclasses.astuple(v) for v in self.variants]
         blob = json.dumps(spec, sort_keys=True, default=str).encode()
         return hashlib.sha1(blob).hexdigest()[:20]
@@ -193,7 +212,7 @@ def _setup(sweep: Sweep):
     if sweep.lens_dist is not None:
         camera = camera.with_distortion(sweep.lens_dist)
     crop = sweep.crop_model()
-    twin = FieldTwin(camera, crop, sweep.twin_config())
+    twin = FieldTwin(camera, sweep.twin_crop_model(), sweep.twin_config())
     row_width_m = _row_width_m(camera, crop, twin.config) if twin.plants == "flat" else None
     algorithms = [(v, make_algorithm(v, camera, crop, twin.plants, row_width_m)) for v in sweep.variants]
     return twin, twin.crop_tint(), algorithms
