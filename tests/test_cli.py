@@ -580,7 +580,7 @@ def test_help_lists_the_options(capsys):
                    "--resize", "--overlay", "--topic", "--max-frames", "--resume", "--overwrite", "--quiet",
                    "--debug", "exit status"):
         assert option in text
-    assert "auto" not in text.split("--plant-size")[1].split("\n  --")[0]
+    assert "auto" in text.split("--plant-size")[1].split("\n  --")[0]
 
 
 # ---------------------------------------------------------------- temporal filters (section 3.6)
