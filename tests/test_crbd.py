@@ -9,6 +9,7 @@ repo) and skip when absent, saying how to point at it.
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -561,3 +562,20 @@ def test_crbd_ground_truth_passes_the_horizon_check_and_its_cuts_do_not():
         cut = GroundTruth(v0=190, c_px=gt.c_px[:50], d_px=gt.d_px[:50])
         with pytest.raises(crbd.CrbdError, match="looks cut"):
             crbd.check_ground_truth(cut)
+
+
+def test_notebook_08_runs_without_the_benchmark_and_says_how_to_point_at_it(tmp_path, monkeypatch):
+    # make figures on a fresh clone without CRBD: notebook 08 skips every real-image section, writes nothing,
+    # and still shows the tuning tables that make tune committed
+    papermill = pytest.importorskip("papermill")
+    monkeypatch.setenv("ROWLIB_CRBD", str(tmp_path / "no_benchmark_here"))
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path / "08.ipynb"
+    before = sorted((repo / "results" / "08_real_images").iterdir())
+    stamps = [p.stat().st_mtime_ns for p in before]
+    papermill.execute_notebook(str(repo / "notebooks" / "08_real_images.ipynb"), str(out), kernel_name="python3",
+                               cwd=str(repo), progress_bar=False)
+    text = out.read_text()
+    assert "Skipping every section of this notebook" in text and "ROWLIB_CRBD" in text
+    assert sorted((repo / "results" / "08_real_images").iterdir()) == before
+    assert [p.stat().st_mtime_ns for p in before] == stamps
