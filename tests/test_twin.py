@@ -3,7 +3,7 @@ import pytest
 
 from rowlib import Camera, Crop
 
-from rowlib.twin import FieldTwin
+from rowlib.twin import FieldTwin, _composite
 from rowlib.twin import WEED_DIAMETER_M
 
 
@@ -18,6 +18,19 @@ def test_same_seed_gives_byte_identical_images(cam):
     assert a.rgb.tobytes() == b.rgb.tobytes()
     assert np.array_equal(a.mask_crop, b.mask_crop) and np.array_equal(a.mask_weed, b.mask_weed)
     assert a.params == b.params
+
+
+@pytest.mark.skipif(not _composite.HAVE_NUMBA, reason="numba is not installed")
+def test_compiled_paste_gives_the_numpy_frames_byte_for_byte(cam, monkeypatch):
+    # weeds, shade and a lens: the weed-cover loop counts with the compiled paste, the view paints with it
+    twin = FieldTwin(cam.with_distortion((-0.2, 0.05, 0.0, 0.0, 0.0)), Crop.soybean(), weed_cover=0.4, seed=5)
+    compiled = [twin.render(off, index=i) for i, off in enumerate((-0.06, 0.0, 0.07))]
+    monkeypatch.setattr(_composite, "HAVE_NUMBA", False)
+    plain = [twin.render(off, index=i) for i, off in enumerate((-0.06, 0.0, 0.07))]
+    for a, b in zip(compiled, plain):
+        assert a.rgb.tobytes() == b.rgb.tobytes()
+        assert np.array_equal(a.mask_crop, b.mask_crop) and np.array_equal(a.mask_weed, b.mask_weed)
+        assert a.params == b.params and a.params["n_weeds"] > 0
 
 
 def test_images_do_not_depend_on_order(cam):

@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 
 import rowlib.study.check as check
+import rowlib.study.whatif as whatif_module
 from rowlib import Camera, Crop
 from rowlib.camera import PAPER_DIST
 from rowlib.single_histogram import SingleHistogram
@@ -118,16 +119,19 @@ def test_a_bad_case_is_refused_by_name():
 def test_the_runner_gives_one_row_per_case_in_order(monkeypatch):
     seen = []
 
-    def fake_summary(**run):
-        seen.append(run)
-        return run
+    def fake_sweeps(sweeps, **run):
+        # one row per frame and variant, as run_sweeps, each carrying its sweep's yaw noise
+        seen.append(sweeps)
+        return pd.DataFrame({"vp": [s.twin.vp_noise_deg for s in sweeps for _ in s.offsets_m
+                                    for _ in range(s.per_offset) for _ in s.variants]})
 
     def fake_report(summary):
-        ok = summary.get("twin", {}).get("vp_noise_deg") == 0.0
+        ok = summary["vp"] == {0.0}
         report = pd.DataFrame({"table": ["claim"], "algorithm": ["some_claim"], "ok": [ok]})
         return report, {"fraction_within_tolerance": 0.5, "per_table": {1: 0.25, 3: 0.75}, "passed": False}
 
-    monkeypatch.setattr(check, "reproduce_summary", fake_summary)
+    monkeypatch.setattr(whatif_module, "run_sweeps", fake_sweeps)
+    monkeypatch.setattr(check, "summarize_tables", lambda rows: {"vp": set(rows["vp"])})
     monkeypatch.setattr(check, "check_report", fake_report)
     whatif = WhatIf("beyond_probe", "case", {"default": Case({"vp_noise_deg": 5.0}),
                                              "no yaw": Case({"vp_noise_deg": 0.0}, twin={"vp_noise_deg": 0.0})})
@@ -135,7 +139,9 @@ def test_the_runner_gives_one_row_per_case_in_order(monkeypatch):
     assert list(table.columns) == ["case", "vp_noise_deg", "within_tolerance", "table_1", "table_3", "some_claim",
                                    "passed"]
     assert table["case"].tolist() == ["default", "no yaw"] and table["some_claim"].tolist() == [False, True]
-    assert [r["per_offset"] for r in seen] == [3, 3] and "twin" not in seen[0]
+    # one run for both cases (one pool), with the reduced check's sizes and each case's twin
+    assert len(seen) == 1 and {s.per_offset for s in seen[0]} == {3}
+    assert [s.twin.vp_noise_deg for s in seen[0]].count(0.0) == len(seen[0]) // 2
 
 
 @pytest.mark.parametrize("image_angle_deg", [2.0, 5.0, 12.0])

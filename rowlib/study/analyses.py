@@ -256,10 +256,10 @@ def plant_size_robustness(crop: str, *, scales=(0.6, 0.8, 1.0, 1.2, 1.4), condit
     from ..crop import Crop
 
     labels = {None: "All Lines", 20: "20 Lines", 10: "10 Lines"}
-    rows = []
     offsets = offsets_for(Crop.by_name(crop), step_m=step_m)
+    sweeps, names = [], []
     for scale in scales:
-        variants, names = [], {}
+        variants, named = [], {}
         for n_lines in lines:
             base = next(v for v in VARIANTS if v.algorithm == "Pattern" and v.variant == labels[n_lines])
             for name, options in PLANT_SIZE_TEMPLATES.items():
@@ -267,13 +267,19 @@ def plant_size_robustness(crop: str, *, scales=(0.6, 0.8, 1.0, 1.2, 1.4), condit
                     options = dict(plant_height_factor=float(scale), plant_width_factor=float(scale))
                 v = base.with_options(**options) if options else base
                 variants.append(v)
-                names[(v.variant, v.options_label)] = name
-        sweep = Sweep(crop, condition, offsets, per_offset=per_offset, seed=seed, variants=tuple(variants),
-                      twin_plant_scale=None if scale == 1.0 else float(scale))
-        df = run_sweeps([sweep], workers=workers, cache_dir=cache_dir, progress=False)
-        table = summarize(df, by=("variant", "options"))
+                named[(v.variant, v.options_label)] = name
+        sweeps.append(Sweep(crop, condition, offsets, per_offset=per_offset, seed=seed, variants=tuple(variants),
+                            twin_plant_scale=None if scale == 1.0 else float(scale)))
+        names.append(named)
+    # one pool for every scale: the tasks of all sweeps share the workers
+    df = run_sweeps(sweeps, workers=workers, cache_dir=cache_dir, progress=False)
+    rows, start = [], 0
+    for scale, sweep, named in zip(scales, sweeps, names):
+        n = len(sweep.offsets_m) * sweep.per_offset * len(sweep.variants)
+        table = summarize(df.iloc[start:start + n].reset_index(drop=True), by=("variant", "options"))
+        start += n
         for (variant, options), metrics in table.iterrows():
-            rows.append(dict(variant=variant, plant_scale=float(scale), template=names[(variant, options)],
+            rows.append(dict(variant=variant, plant_scale=float(scale), template=named[(variant, options)],
                              **metrics.to_dict()))
     out = pd.DataFrame(rows).set_index(["variant", "plant_scale", "template"]).sort_index()
     true = out.xs("true size", level="template")["precision_mm"]

@@ -177,7 +177,8 @@ class Sweep:
 
 #: The files whose code makes a sweep's numbers, relative to ``rowlib/``.
 _FINGERPRINTED = ("camera.py", "crop.py", "segmentation.py", "measurement.py", "multiband.py",
-                  "single_histogram.py", "pattern.py", "_validate.py", "twin/field.py", "twin/sprites.py",
+                  "single_histogram.py", "pattern.py", "_validate.py", "twin/field.py", "twin/_composite.py",
+                  "twin/sprites.py",
                   "study/variants.py", "study/sweeps.py")
 
 

@@ -50,6 +50,7 @@ from .._validate import (check_below, check_choice, check_finite, check_fraction
 from ..camera import Camera
 from ..crop import Crop
 from ..segmentation import target_tint
+from ._composite import any_opaque, paste, paste_label
 
 __all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
@@ -760,9 +761,8 @@ class FieldTwin:
             new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
             for it in new:
                 placed[id(it)] = self._place(it, covered.shape)   # painted again, from here, in the view
-                self._paint(None, covered, it, placed[id(it)])
+                area += self._paint(None, covered, it, placed[id(it)], count_in=inter_row)
             items += new
-            area = int(np.count_nonzero((covered > 0) & inter_row))
             if area >= target * n_inter:
                 break
             # grow the batch as we learn how much one weed covers
@@ -770,22 +770,24 @@ class FieldTwin:
             batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
         return items, area
 
-    def _paint(self, rgb, label, item, placed=None):
-        """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known)."""
+    def _paint(self, rgb, label, item, placed=None, count_in=None) -> int:
+        """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known).
+
+        ``rgb`` None paints the label only; with ``count_in`` (a bool mask of
+        the canvas), return how many label pixels it newly covers in it.
+        """
         placed = self._place(item, label.shape) if placed is None else placed
         if placed is False:
-            return
-        x0, y0, x1, y1, patch, alpha = placed
-        # np.copyto with where= writes the sprite's pixels without building index arrays
-        np.copyto(label[y0:y1, x0:x1], item[1], where=alpha)
-        if rgb is not None:
-            colour = patch[..., :3].astype(np.float32)
-            colour *= np.asarray(item[10], np.float32)
-            np.copyto(rgb[y0:y1, x0:x1], colour, where=alpha[..., None])
+            return 0
+        x0, y0, patch = placed
+        if rgb is None:
+            return paste_label(label, x0, y0, patch, item[1], count_in)
+        paste(rgb, label, x0, y0, patch, item[1], item[10])
+        return 0
 
     def _place(self, item, shape):
-        """Where one billboard lands on a canvas of ``shape``: (x0, y0, x1, y1, patch, alpha), or False
-        when none of it does (the affine warp of its pyramid level, RGBA, and its opaque pixels)."""
+        """Where one billboard lands on a canvas of ``shape``: (x0, y0, patch), or False when none of
+        it does (``patch``: the affine warp of its pyramid level, RGBA, cropped to the canvas)."""
         _, lab, sprite, ub, vb, w_px, h_px, lean_px, angle, flip, tint = item
         src = sprite.level_for(h_px)
         sh, sw = src.shape[:2]
@@ -816,10 +818,9 @@ class FieldTwin:
         M = np.array([[m00, m01, t0 - x0], [m10, m11, t1 - y0]])
         patch = cv2.warpAffine(src, M, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
-        alpha = patch[..., 3] > 127
-        if not alpha.any():
+        if not any_opaque(patch):
             return False
-        return x0, y0, x1, y1, patch, alpha
+        return x0, y0, patch
 
     def _light(self, rgb, rng):
         """Partial shadow (a soft-edged half-plane) and light flare, in place."""
