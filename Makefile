@@ -36,7 +36,7 @@ plants: $(STAMP)  ## regenerate the procedural plant and weed sprites in data/pl
 samples: $(STAMP)  ## regenerate the sample frames of data/samples/ (the README's quick start)
 	$(PY) -m rowlib.twin.samples data/samples
 
-scenes: $(STAMP)  ## render 500 CRBD-like twin scenes with ground truth into results/scenes/ (seeded; about 2.5 min of processor time)
+scenes: $(STAMP)  ## render 500 CRBD-like twin scenes with ground truth into results/scenes/ (seeded; about 1.3 min of processor time)
 	$(PY) -m rowlib.study.scenes results/scenes --n 500 --seed 0 --overwrite
 
 tune: $(STAMP)  ## tune the self-calibrating method on the twin scenes, cross-validate on CRBD's tuning split: results/tables/tuning_*.csv
