@@ -292,3 +292,21 @@ def test_row_phase_is_zero_on_the_drawn_rows_and_half_between(cam, distorted):
     assert np.abs(phase[frame.mask_crop]).mean() < 0.2 < np.abs(phase[~frame.mask_crop]).mean()
     with pytest.raises(ValueError, match="yaw_deg"):
         twin.row_phase(0.0, float("nan"))
+
+
+def test_render_bench_hashes_what_it_drew(capsys):
+    # bench/render.py: the hash is what a faster twin must keep; one frame per condition is enough to run it
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("render_bench", Path(__file__).parents[1] / "bench" / "render.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--frames", "1"]) == 0
+    first = capsys.readouterr().out.splitlines()
+    assert first[0].startswith("sha1 ") and len(first[0]) == 45 and first[1].startswith("6 frames: ")
+    assert bench.main(["--frames", "1"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == first[0]      # the same seed draws the same bytes
+    with pytest.raises(SystemExit):
+        bench.main(["--frames", "0"])
+    assert "--frames must be at least 1, got 0" in capsys.readouterr().err
