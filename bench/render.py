@@ -23,7 +23,7 @@ import numpy as np
 
 from rowlib import Camera, Crop
 from rowlib.twin import FieldTwin
-from rowlib.study.sweeps import Sweep, _setup
+from rowlib.study.sweeps import Sweep
 
 CONDITIONS = ("weed_5", "weed_60", "missing_60")
 
@@ -37,8 +37,9 @@ def main(argv=None) -> int:
     digest, render_s, n = hashlib.sha1(), 0.0, 0
     for crop in ("maize", "soybean"):
         for condition in CONDITIONS:
-            twin, tint, _ = _setup(Sweep(crop, condition, (0.0,), per_offset=2))
-            digest.update(np.asarray(tint).tobytes())
+            # the twin of the sweeps' data set of this crop and condition
+            twin = FieldTwin(Camera.paper(), Crop.by_name(crop), Sweep(crop, condition, (0.0,)).twin_config())
+            digest.update(np.asarray(twin.crop_tint()).tobytes())
             for index in range(args.frames):
                 t0 = time.perf_counter()
                 frame = twin.render(0.03 * index - 0.05, index=index)

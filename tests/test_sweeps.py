@@ -171,6 +171,15 @@ def test_run_sweeps_of_nothing_is_an_empty_frame():
     assert list(run_sweeps([], workers=1, cache_dir=None, progress=False).columns) == COLUMNS
 
 
+def test_sweep_groups_share_one_run_and_give_each_group_its_rows(tiny, tiny_rows):
+    other = dataclasses.replace(tiny, seed=tiny.seed + 1)
+    alone, pair, empty = ex.run_sweep_groups([[tiny], [tiny, other], []], workers=1, cache_dir=None,
+                                             progress=False)
+    pd.testing.assert_frame_equal(alone, tiny_rows)
+    pd.testing.assert_frame_equal(pair, run_sweeps([tiny, other], workers=1, cache_dir=None, progress=False))
+    assert len(pair) == 2 * len(tiny_rows) and list(empty.columns) == COLUMNS and empty.empty
+
+
 def test_run_sweeps_does_not_depend_on_scheduling(tiny, tiny_rows):
     # two worker processes, tasks finishing in any order (spawned: see the fork test below)
     with ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn")) as pool:

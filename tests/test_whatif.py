@@ -119,18 +119,17 @@ def test_a_bad_case_is_refused_by_name():
 def test_the_runner_gives_one_row_per_case_in_order(monkeypatch):
     seen = []
 
-    def fake_sweeps(sweeps, **run):
-        # one row per frame and variant, as run_sweeps, each carrying its sweep's yaw noise
-        seen.append(sweeps)
-        return pd.DataFrame({"vp": [s.twin.vp_noise_deg for s in sweeps for _ in s.offsets_m
-                                    for _ in range(s.per_offset) for _ in s.variants]})
+    def fake_groups(groups, **run):
+        # one frame of rows per group (case), each row carrying its sweep's yaw noise
+        seen.append(groups)
+        return [pd.DataFrame({"vp": [s.twin.vp_noise_deg for s in sweeps]}) for sweeps in groups]
 
     def fake_report(summary):
         ok = summary["vp"] == {0.0}
         report = pd.DataFrame({"table": ["claim"], "algorithm": ["some_claim"], "ok": [ok]})
         return report, {"fraction_within_tolerance": 0.5, "per_table": {1: 0.25, 3: 0.75}, "passed": False}
 
-    monkeypatch.setattr(whatif_module, "run_sweeps", fake_sweeps)
+    monkeypatch.setattr(whatif_module, "run_sweep_groups", fake_groups)
     monkeypatch.setattr(check, "summarize_tables", lambda rows: {"vp": set(rows["vp"])})
     monkeypatch.setattr(check, "check_report", fake_report)
     whatif = WhatIf("beyond_probe", "case", {"default": Case({"vp_noise_deg": 5.0}),
@@ -140,8 +139,9 @@ def test_the_runner_gives_one_row_per_case_in_order(monkeypatch):
                                    "passed"]
     assert table["case"].tolist() == ["default", "no yaw"] and table["some_claim"].tolist() == [False, True]
     # one run for both cases (one pool), with the reduced check's sizes and each case's twin
-    assert len(seen) == 1 and {s.per_offset for s in seen[0]} == {3}
-    assert [s.twin.vp_noise_deg for s in seen[0]].count(0.0) == len(seen[0]) // 2
+    assert len(seen) == 1 and len(seen[0]) == 2
+    assert {s.per_offset for group in seen[0] for s in group} == {3}
+    assert all(s.twin.vp_noise_deg != 0.0 for s in seen[0][0]) and all(s.twin.vp_noise_deg == 0.0 for s in seen[0][1])
 
 
 @pytest.mark.parametrize("image_angle_deg", [2.0, 5.0, 12.0])

@@ -29,7 +29,7 @@ import pandas as pd
 from .._validate import check_int
 from ..segmentation import segment_lab
 from .metrics import error_tail
-from .sweeps import Sweep, _setup, run_sweeps
+from .sweeps import Sweep, _setup, run_sweep_groups, run_sweeps
 from .variants import VARIANTS
 
 __all__ = ["yaw_sensitivity", "plant_noise_scatter", "PLANT_NOISE_SETTINGS", "pattern_confidence_ceiling",
@@ -271,13 +271,11 @@ def plant_size_robustness(crop: str, *, scales=(0.6, 0.8, 1.0, 1.2, 1.4), condit
         sweeps.append(Sweep(crop, condition, offsets, per_offset=per_offset, seed=seed, variants=tuple(variants),
                             twin_plant_scale=None if scale == 1.0 else float(scale)))
         names.append(named)
-    # one pool for every scale: the tasks of all sweeps share the workers
-    df = run_sweeps(sweeps, workers=workers, cache_dir=cache_dir, progress=False)
-    rows, start = [], 0
-    for scale, sweep, named in zip(scales, sweeps, names):
-        n = len(sweep.offsets_m) * sweep.per_offset * len(sweep.variants)
-        table = summarize(df.iloc[start:start + n].reset_index(drop=True), by=("variant", "options"))
-        start += n
+    # one pool for every scale
+    frames = run_sweep_groups([[sweep] for sweep in sweeps], workers=workers, cache_dir=cache_dir, progress=False)
+    rows = []
+    for scale, df, named in zip(scales, frames, names):
+        table = summarize(df, by=("variant", "options"))
         for (variant, options), metrics in table.iterrows():
             rows.append(dict(variant=variant, plant_scale=float(scale), template=named[(variant, options)],
                              **metrics.to_dict()))

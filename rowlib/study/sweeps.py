@@ -46,7 +46,7 @@ from ..twin.field import PLANTS_DIR, FieldTwin, TwinConfig
 
 __all__ = [
     "Condition", "CONDITIONS", "SERIES", "Variant", "VARIANTS", "Sweep", "offsets_for",
-    "make_algorithm", "run_sweeps", "CACHE_DIR", "TwinConfig",
+    "make_algorithm", "run_sweeps", "run_sweep_groups", "ROW_COLUMNS", "CACHE_DIR", "TwinConfig",
 ]
 
 CACHE_DIR = RESULTS_DIR / "cache"
@@ -253,6 +253,11 @@ def _init_worker():
     cv2.setNumThreads(1)
 
 
+#: The columns of the rows of :func:`run_sweeps`.
+ROW_COLUMNS = ["crop", "condition", "offset_m", "algorithm", "variant", "options", "index", "estimate_m",
+               "confidence"]
+
+
 def run_sweeps(sweeps, *, executor: Executor | None = None, workers: int | None = None,
                cache_dir=CACHE_DIR, progress: bool = True) -> pd.DataFrame:
     """Run every (sweep, displacement) task and return the tidy rows, in order.
@@ -271,7 +276,33 @@ def run_sweeps(sweeps, *, executor: Executor | None = None, workers: int | None 
     progress : bool
         Show a tqdm progress bar.
     """
-    tasks = [t for s in sweeps for t in s.tasks()]
+    (rows,) = run_sweep_groups([sweeps], executor=executor, workers=workers, cache_dir=cache_dir,
+                               progress=progress)
+    return rows
+
+
+def run_sweep_groups(groups, *, executor: Executor | None = None, workers: int | None = None,
+                     cache_dir=CACHE_DIR, progress: bool = True) -> list:
+    """:func:`run_sweeps` of several groups of sweeps at once: one list of tasks on one pool.
+
+    The tasks of all groups share the workers (no pool is started per group,
+    and none waits idle for one group's last task). Returns one DataFrame per
+    group, equal to ``run_sweeps(group)``. The options are those of
+    :func:`run_sweeps`.
+    """
+    groups = [[t for s in group for t in s.tasks()] for group in groups]
+    results = _run_tasks([t for tasks in groups for t in tasks], executor=executor, workers=workers,
+                         cache_dir=cache_dir, progress=progress)
+    out, start = [], 0
+    for tasks in groups:
+        part = results[start:start + len(tasks)]
+        start += len(tasks)
+        out.append(pd.concat(part, ignore_index=True) if part else pd.DataFrame(columns=ROW_COLUMNS))
+    return out
+
+
+def _run_tasks(tasks, *, executor, workers, cache_dir, progress) -> list:
+    """The rows of each (sweep, displacement) task, in the order of ``tasks``."""
     cache = None if cache_dir is None else str(cache_dir)
     results = [None] * len(tasks)
     bar = None
@@ -302,7 +333,4 @@ def run_sweeps(sweeps, *, executor: Executor | None = None, workers: int | None 
                 pool.shutdown()
     if bar is not None:
         bar.close()
-    if not results:
-        return pd.DataFrame(columns=["crop", "condition", "offset_m", "algorithm", "variant", "options",
-                                     "index", "estimate_m", "confidence"])
-    return pd.concat(results, ignore_index=True)
+    return results

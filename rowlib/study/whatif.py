@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 from .._validate import check_below, check_int, check_positive
 from ..camera import PAPER_DIST, Camera
 from ..twin.field import WEED_DIAMETER_M, TwinConfig, check_weed_diameter
-from .sweeps import SERIES, Sweep, run_sweeps
+from .sweeps import SERIES, Sweep, run_sweep_groups
 from .variants import VARIANTS
 
 __all__ = ["Case", "WhatIf", "whatif_sets", "run_whatif", "case_options", "centre_column_y",
@@ -128,15 +128,13 @@ def run_whatif(whatif: WhatIf, *, per_offset: int = 12, step_m: float = 0.02, se
     """
     from .check import check_report, paper_sweeps, summarize_tables   # check builds on the sweeps, as this module
 
-    plans = {name: paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, **case_options(case))
-             for name, case in whatif.cases.items()}
-    # one pool for every case: the tasks of all cases share the workers; each case's rows are its own slice
-    all_rows = run_sweeps([s for sweeps in plans.values() for s in sweeps], workers=workers, progress=progress)
-    rows, start = [], 0
-    for name, case in whatif.cases.items():
-        n = sum(len(s.offsets_m) * s.per_offset * len(s.variants) for s in plans[name])
-        summary = summarize_tables(all_rows.iloc[start:start + n].reset_index(drop=True))
-        start += n
+    plans = [paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, **case_options(case))
+             for case in whatif.cases.values()]
+    # one pool for every case
+    frames = run_sweep_groups(plans, workers=workers, progress=progress)
+    rows = []
+    for (name, case), case_rows in zip(whatif.cases.items(), frames):
+        summary = summarize_tables(case_rows)
         report, verdict = check_report(summary)
         claims = report[report["table"] == "claim"]
         row = {whatif.label: name} | dict(case.columns)

@@ -24,7 +24,6 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 __all__ = ["HAVE_NUMBA", "any_opaque", "paste", "paste_label"]
 
 _OPAQUE = 127
-_NOWHERE = np.zeros((1, 1), bool)    # the count mask when nothing is counted (never indexed)
 
 
 def _any_opaque_numpy(patch):
@@ -73,12 +72,12 @@ if HAVE_NUMBA:
                     rgb[y0 + r, x0 + c, 2] = np.float32(patch[r, c, 2]) * t2
 
     @njit(**_JIT)
-    def _paste_label_numba(label, x0, y0, patch, value, count_in, count):
+    def _paste_label_numba(label, x0, y0, patch, value, count_in):
         new = 0
         for r in range(patch.shape[0]):
             for c in range(patch.shape[1]):
                 if patch[r, c, 3] > _OPAQUE:
-                    if count and label[y0 + r, x0 + c] == 0 and count_in[y0 + r, x0 + c]:
+                    if label[y0 + r, x0 + c] == 0 and count_in[y0 + r, x0 + c]:
                         new += 1
                     label[y0 + r, x0 + c] = value
         return new
@@ -104,19 +103,9 @@ def paste(rgb, label, x0: int, y0: int, patch, value: int, tint) -> None:
         _paste_numpy(rgb, label, x0, y0, patch, value, tint)
 
 
-def paste_label(label, x0: int, y0: int, patch, value: int, count_in=None) -> int:
-    """Set ``label`` to ``value`` where ``patch`` is opaque.
-
-    With ``count_in``, a bool mask of the canvas, return how many of those
-    pixels were 0 before and are True in it (the newly covered ones); else 0.
-    """
-    if count_in is None:
-        count_in = _NOWHERE
-        if HAVE_NUMBA:
-            _paste_label_numba(label, x0, y0, patch, value, count_in, False)
-        else:
-            np.copyto(label[y0:y0 + patch.shape[0], x0:x0 + patch.shape[1]], value, where=patch[..., 3] > _OPAQUE)
-        return 0
+def paste_label(label, x0: int, y0: int, patch, value: int, count_in) -> int:
+    """Set ``label`` to ``value`` where ``patch`` is opaque; return how many of those pixels were 0
+    before and are True in ``count_in`` (a bool mask of the canvas): the newly covered ones."""
     if HAVE_NUMBA:
-        return int(_paste_label_numba(label, x0, y0, patch, value, count_in, True))
+        return int(_paste_label_numba(label, x0, y0, patch, value, count_in))
     return _paste_label_numpy(label, x0, y0, patch, value, count_in)

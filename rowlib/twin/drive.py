@@ -277,9 +277,9 @@ class _Field:
         for _ in range(5):
             weeds = self._weeds(rng, density, twin._y_near - 0.3, twin._y_far + 0.05, everywhere=everywhere)
             label = np.zeros(twin._canvas_size, np.uint8)
-            for item in self._billboards(weeds, twin._weeds, 2, 0.0, offset0_m, 0.0):
-                twin._paint(None, label, item)
-            got = min(max(np.count_nonzero((label > 0) & area) / n_area, 1e-3), 0.99)
+            covered = sum(twin._paint(None, label, item, count_in=area)
+                          for item in self._billboards(weeds, twin._weeds, 2, 0.0, offset0_m, 0.0))
+            got = min(max(covered / n_area, 1e-3), 0.99)
             ks.append(-math.log(1.0 - got) / density)
             density = -math.log(1.0 - min(cover, 0.95)) / float(np.mean(ks))
         return float(density)

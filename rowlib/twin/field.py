@@ -773,8 +773,9 @@ class FieldTwin:
     def _paint(self, rgb, label, item, placed=None, count_in=None) -> int:
         """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known).
 
-        ``rgb`` None paints the label only; with ``count_in`` (a bool mask of
-        the canvas), return how many label pixels it newly covers in it.
+        ``rgb`` None paints the label only and returns how many of its pixels
+        the sprite newly covers in ``count_in`` (a bool mask of the canvas,
+        required then); else 0.
         """
         placed = self._place(item, label.shape) if placed is None else placed
         if placed is False:
