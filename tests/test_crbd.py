@@ -192,6 +192,38 @@ def test_segment_crbd_bad_input():
         crbd.segment_crbd(np.zeros((4, 4, 3), float))
     with pytest.raises(ValueError, match="median_px"):
         crbd.segment_crbd(np.zeros((4, 4, 3), np.uint8), median_px=4)
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="canopy_cover"):
+            crbd.segment_crbd(np.zeros((4, 4, 3), np.uint8), canopy_cover=bad)
+
+
+def test_evaluate_refuses_no_repeats():
+    with pytest.raises(ValueError, match="repeats"):
+        crbd.evaluate(repeats=0)
+
+
+def _leaves_and_gaps(leaf_cols):
+    """A 40 x 120 image: soil, and in ``leaf_cols`` leaves, lit and shaded green in alternate columns."""
+    img = np.full((40, 120, 3), (120, 95, 80), np.uint8)          # soil, ExG -0.03
+    for x in leaf_cols:
+        img[:, x] = (60, 170, 50) if x % 2 else (55, 120, 50)      # lit leaf (ExG 0.82), shaded (0.60)
+    return img
+
+
+def test_segment_crbd_closed_canopy_shows_the_gaps_between_rows():
+    # a closed canopy: leaves over 90 % of the width, soil gaps of 3 columns every 30
+    leaves = [x for x in range(120) if x % 30 >= 3]
+    gaps = [x for x in range(120) if x % 30 < 3]
+    img = _leaves_and_gaps(leaves)
+    closed = crbd.segment_crbd(img, median_px=0, canopy_cover=0.5)
+    assert closed[:, leaves].all() and not closed[:, gaps].any()
+    # the local threshold alone splits the leaves, lit from shaded, and the gaps are lost among them
+    local = crbd.segment_crbd(img, median_px=0, canopy_cover=1.0)
+    assert 0.3 < local[:, leaves].mean() < 0.7
+    # seedlings on soil (10 % cover): the canopy rule does not apply, the two masks agree
+    sparse = _leaves_and_gaps([x for x in range(120) if x % 30 in (14, 15, 16)])
+    assert np.array_equal(crbd.segment_crbd(sparse, canopy_cover=0.5), crbd.segment_crbd(sparse, canopy_cover=1.0))
+    assert crbd.segment_crbd(sparse, median_px=0)[:, 15].all()
 
 
 def test_cumulative_histogram():
@@ -222,7 +254,7 @@ def test_tmgem_mean_crda_is_0765():
 def test_method_beats_tmgem_on_tuning_split():
     # Regression guard for issue 5's target: mean CRDA >= 0.80 with one set of
     # parameters (TMGEM: 0.765 with the same metric).
-    table = crbd.evaluate(CRBD)
+    table = crbd.evaluate(CRBD, repeats=1)
     assert len(table) == 56
     assert table.crda.mean() >= 0.80
     assert table.crda.mean() > table.crda_tmgem.mean()

@@ -53,8 +53,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from skimage.filters import threshold_otsu
 
-from .._validate import check_finite, check_fraction, check_positive, check_rgb
+from .._validate import check_finite, check_fraction, check_int, check_positive, check_rgb
 from .._io import atomic_write
 from ..segmentation import excess_green, segment_index
 from ..selfcal import RowFit, fit_rows
@@ -546,7 +547,8 @@ def crda(rows_x, gt: GroundTruth, *, sigma: float = 0.1, max_shift: int = 3) -> 
 # ---------------------------------------------------------------------------
 
 
-def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, median_px: int = 5) -> np.ndarray:
+def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, median_px: int = 5,
+                 canopy_cover: float = 0.35) -> np.ndarray:
     """Vegetation mask of a real field image: excess green above its local mean.
 
     A pixel is plant when its excess green ExG = 2g - r - b exceeds the mean
@@ -556,6 +558,13 @@ def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, med
     threshold, and it drops uniform green (a meadow beyond the field) that
     carries no row information. A median filter then removes isolated pixels
     (the paper's filtering before the lines are analysed, section 2.3.4).
+
+    A closed canopy is the exception: where leaves cover most of the image,
+    the local mean is itself leaf, so the local threshold splits the leaves
+    into bright and dark halves and the rows are lost; what shows them is the
+    soil in the gaps between rows. So when Otsu's threshold of ExG calls more
+    than ``canopy_cover`` of the image vegetation, that global mask is used
+    instead (then the same median filter).
 
     Parameters
     ----------
@@ -568,6 +577,9 @@ def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, med
         Margin above the local mean, in ExG units (chromatic coordinates).
     median_px : int
         Aperture of the median filter (odd, or 0/1 for none).
+    canopy_cover : float
+        Share of the image, in (0, 1], above which Otsu's vegetation is taken
+        as a closed canopy and its global mask used; 1 never switches.
 
     Returns
     -------
@@ -577,7 +589,8 @@ def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, med
     -----
     The defaults were chosen on the twin's CRBD-like scenes, never on the
     real photographs (:mod:`rowlib.study.tuning`, ``make tune``; before it:
-    0.19, 0.03 and 3, chosen on CRBD's tuning split).
+    0.19, 0.03 and 3, chosen on CRBD's tuning split, and no closed-canopy
+    rule, ``canopy_cover=1``).
 
     Examples
     --------
@@ -594,13 +607,31 @@ def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, med
         raise ValueError(f"excess must be finite, got {excess=}")
     if median_px not in (0, 1) and (median_px < 3 or median_px % 2 == 0):
         raise ValueError(f"median_px must be 0, 1 or an odd integer >= 3, got {median_px=}")
+    canopy_cover = check_fraction(canopy_cover, "canopy_cover")
+    if canopy_cover == 0:
+        raise ValueError(f"canopy_cover must be in (0, 1], got {canopy_cover=}")
     exg = excess_green(rgb)
-    win = max(3, int(round(window_fraction * rgb.shape[1])) | 1)
-    local = cv2.blur(exg, (win, 1), borderType=cv2.BORDER_REFLECT)
-    mask = (exg - local) > excess
+    mask = _otsu_vegetation(exg) if canopy_cover < 1 else None
+    if mask is None or np.count_nonzero(mask) <= canopy_cover * mask.size:
+        win = max(3, int(round(window_fraction * rgb.shape[1])) | 1)
+        local = cv2.blur(exg, (win, 1), borderType=cv2.BORDER_REFLECT)
+        mask = (exg - local) > excess
     if median_px >= 3:
         mask = cv2.medianBlur(mask.astype(np.uint8), median_px).astype(bool)
     return mask
+
+
+def _otsu_vegetation(exg) -> np.ndarray:
+    """``exg`` above Otsu's threshold, as :func:`~rowlib.segmentation.segment_index` computes it
+    (scikit-image's ``threshold_otsu``, 256 bins over the range of the values), with the histogram
+    counted by OpenCV: a tenth of the time."""
+    lo, hi, _, _ = cv2.minMaxLoc(exg)
+    if not hi > lo:
+        return np.zeros(exg.shape, bool)
+    top = float(np.nextafter(np.float32(hi), np.float32(np.inf)))      # calcHist excludes its upper bound
+    counts = cv2.calcHist([exg], [0], None, [256], [lo, top]).ravel()
+    centres = lo + (np.arange(256) + 0.5) * ((top - lo) / 256)
+    return exg > threshold_otsu(hist=(counts, centres))
 
 
 def fit_image(rgb, *, segment_kwargs=None, **fit_kwargs) -> tuple[RowFit, np.ndarray]:
@@ -1013,7 +1044,7 @@ def plant_fraction(rgb) -> float:
     return float(segment_index(excess_green(rgb)).mean())
 
 
-def evaluate(crbd_dir=None, *, progress=None, segment_kwargs=None, **fit_kwargs):
+def evaluate(crbd_dir=None, *, progress=None, segment_kwargs=None, repeats: int = 3, **fit_kwargs):
     """Run the method on every image of a CRBD folder and score it.
 
     Parameters
@@ -1025,6 +1056,10 @@ def evaluate(crbd_dir=None, *, progress=None, segment_kwargs=None, **fit_kwargs)
         Called as ``progress(number)`` after each image.
     segment_kwargs : dict, optional
         Options of :func:`segment_crbd`.
+    repeats : int
+        Times each image is segmented and fitted (the same result each time):
+        ``time_ms`` is the fastest, as :mod:`timeit` advises, since on a shared
+        machine the slower runs measure the other work running meanwhile.
     **fit_kwargs
         Options of :func:`rowlib.selfcal.fit_rows`.
 
@@ -1034,23 +1069,31 @@ def evaluate(crbd_dir=None, *, progress=None, segment_kwargs=None, **fit_kwargs)
         One row per image, indexed by image number: ``crda``, ``crda_tmgem``
         (NaN without TMGEM results), ``confidence``, ``curved`` (bool; NaN
         when unclassified), ``plant_fraction``, ``time_ms`` (segmentation
-        plus fit, ``time.perf_counter``), and the fit's vanishing point
-        ``vp_x_px``, ``vp_v_px`` and bottom-line spacing ``spacing_bottom_px``.
+        plus fit, ``time.perf_counter``, the fastest of ``repeats`` runs; the
+        first image is fitted once untimed before, so that no image pays the
+        one-off set-up of a process, as a controller pays it once before its
+        first frame), and the fit's vanishing point ``vp_x_px``, ``vp_v_px``
+        and bottom-line spacing ``spacing_bottom_px``.
     """
     import time
 
     import pandas as pd
 
+    repeats = check_int(repeats, "repeats", 1)
     root = resolve_crbd_dir(crbd_dir)
     images = list_images(root / "Images")
     cls_path = root / "classification.tsv"
     cls = read_classification(cls_path) if cls_path.is_file() else {}
     rows = []
+    if images:  # warm-up, untimed: the grids and templates cached per image size, the first calls' imports
+        fit_image(read_image(next(iter(images.values()))), segment_kwargs=segment_kwargs, **fit_kwargs)
     for n, path in images.items():
         rgb = read_image(path)
-        t0 = time.perf_counter()
-        fit, _ = fit_image(rgb, segment_kwargs=segment_kwargs, **fit_kwargs)
-        dt = time.perf_counter() - t0
+        dt = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fit, _ = fit_image(rgb, segment_kwargs=segment_kwargs, **fit_kwargs)
+            dt = min(dt, time.perf_counter() - t0)
         gt = read_ground_truth(ground_truth_path(root / "GT", n), height_px=rgb.shape[0])
         tmg = root / "TMGEM" / f"crop_row_{n:03d}.tmg"
         xv, vv = fit.vanishing_point

@@ -102,7 +102,7 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
     mask onto one row period by its rows (:func:`folded_profile`) makes the
     two comparable without a camera model: the phase is in row spacings in
     both. Real images are segmented twice, with :func:`rowlib.study.crbd.segment_crbd`
-    (excess green above its local mean, as the CRBD evaluation does) and with
+    (excess green above its local mean, without its closed-canopy rule) and with
     Otsu's threshold of excess green; the twin's frames (weed_5, offset 0,
     indices ``0 .. n_frames - 1``) as the sweeps segment them, and also by
     their exact crop mask.
@@ -123,7 +123,7 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
     for number, path in images.items():
         rgb = crbd.read_image(path)
         phase = crbd.row_phase(crbd.read_ground_truth(crbd.ground_truth_path(root / "GT", number)))
-        real["ExG above local mean"].append(folded_profile(crbd.segment_crbd(rgb), phase, n_bins=n_bins))
+        real["ExG above local mean"].append(folded_profile(crbd.segment_crbd(rgb, canopy_cover=1.0), phase, n_bins=n_bins))
         real["ExG Otsu"].append(folded_profile(segment_index(excess_green(rgb)), phase, n_bins=n_bins))
     profiles = {("CRBD", mask): np.array(rows) for mask, rows in real.items()}
     for crop in ("maize", "soybean"):

@@ -53,13 +53,14 @@ __all__ = ["GRID", "SEGMENT_PARAMS", "START", "FAIL_LEVELS", "defaults", "Images
            "TABLE_NAMES", "read_tables", "main"]
 
 #: Parameters of :func:`rowlib.study.crbd.segment_crbd` (the rest are :func:`rowlib.selfcal.fit_rows`'s).
-SEGMENT_PARAMS = ("window_fraction", "excess", "median_px")
+SEGMENT_PARAMS = ("window_fraction", "excess", "median_px", "canopy_cover")
 
 #: The search grid: each parameter with the values the coordinate search tries
 #: (the :data:`START` value among them). Parameters left out: ``confidence_band_ratio``
 #: (it changes the confidence only, not the rows), ``curvature`` (always on:
 #: CRBD's rows are mostly curved), ``n_phase`` and ``coarse_lines`` (grid
 #: resolutions), ``vp_x_fraction`` (the camera looks along the rows).
+#: ``canopy_cover`` 1.0 is the former segmentation (never the closed-canopy mask).
 GRID = {
     "excess": (0.01, 0.02, 0.03, 0.05),
     "window_fraction": (0.1, 0.19, 0.3),
@@ -72,13 +73,15 @@ GRID = {
     "top_fraction": (0.0, 0.1, 0.25),
     "n_starts": (3, 5),
     "vp_height": ((0.9, 2.2), (0.7, 3.0)),
+    "canopy_cover": (0.35, 0.5, 0.65, 1.0),
 }
 
 #: Where the search starts: the values chosen earlier while looking at CRBD's 56
 #: tuning photographs (issue 5), the defaults before this tuning. Fixed here so
 #: that ``make tune`` reproduces its tables whatever the current defaults are.
 START = dict(window_fraction=0.19, excess=0.03, median_px=3, band_ratios=(0.05, 0.1, 0.2), outer_weight=0.5,
-             n_rows=5, coarse_band_ratio=0.2, lines=32, top_fraction=0.0, n_starts=3, vp_height=(0.9, 2.2))
+             n_rows=5, coarse_band_ratio=0.2, lines=32, top_fraction=0.0, n_starts=3, vp_height=(0.9, 2.2),
+             canopy_cover=1.0)
 
 #: CRDA below which a fit counts as failed (the threshold's utility, see the module docstring).
 FAIL_CRDA = 0.5
