@@ -4,12 +4,12 @@ Without ``target_ab`` the reference takes the tint of every frame anew
 (:func:`~rowlib.segmentation.target_tint`: the mean (a*, b*) of the pixels
 that excess green with Otsu's threshold calls vegetation, over the whole
 frame), which costs milliseconds and leaves no segmentation table to reuse.
-:class:`TintFollower` gives the fast engines a tint per frame for about 20
+:class:`TintFollower` gives the fast engines a tint per frame for about 15
 microseconds (numba), and a tint that changes seldom, so that the exact
 segmentation table of :mod:`rowlib._colour_table` is rebuilt only then:
 
 1. *Estimate* (every frame): the same rule as ``target_tint`` on a grid of
-   about :data:`GRID_PX` pixels spread over the whole frame (every s-th row
+   at least :data:`GRID_PX` pixels spread over the whole frame (every s-th row
    and column): vegetation is the pixels above Otsu's threshold of chromatic
    green ``g = G / (R + G + B)`` (excess green is ``3 g - 1``, the same
    ordering), taken in 256 integer levels so that the numba and numpy
@@ -42,8 +42,11 @@ from .segmentation import rgb_to_lab
 
 __all__ = ["GRID_PX", "SMOOTHING", "STEP", "grid_step", "vegetation", "TintFollower"]
 
-#: Pixels of the estimation grid (about; every s-th row and column, s = floor(sqrt(H W / GRID_PX))).
-GRID_PX = 1024
+#: Pixels of the estimation grid (at least; every s-th row and column, see :func:`grid_step`).
+#: On the twin's frames the estimate varies from frame to frame by about 3 (a*) and 5 (b*) CIE units
+#: with what the frame shows (weeds, soil), the same with 1024 grid pixels as with 512 or 256: the
+#: sampling adds nothing that matters, and the filter and the snap below absorb the rest.
+GRID_PX = 512
 #: Weight of a frame's estimate in the filtered tint (half-life ln 2 / -ln(1 - SMOOTHING) = 5.2 frames).
 SMOOTHING = 1 / 8
 #: The tint's grid step and dead band, as a fraction of each radius of the ellipse.
@@ -51,9 +54,14 @@ STEP = 1 / 16
 
 
 def grid_step(shape) -> int:
-    """Row and column step of the estimation grid of a frame of ``shape`` (H, W)."""
+    """Row and column step of the estimation grid of a frame of ``shape`` (H, W): the largest that
+    leaves at least :data:`GRID_PX` pixels on the grid (every pixel of a smaller frame)."""
     h, w = shape[:2]
-    return max(1, math.isqrt(h * w // GRID_PX))
+    step = max(1, math.isqrt(h * w // GRID_PX))
+    # the grid starts at step // 2 in both directions: make sure it holds GRID_PX pixels after all
+    while step > 1 and len(range(step // 2, h, step)) * len(range(step // 2, w, step)) < GRID_PX:
+        step -= 1
+    return step
 
 
 def vegetation(grid) -> np.ndarray:
