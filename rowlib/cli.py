@@ -98,6 +98,14 @@ def _check_keys(data: dict, allowed, required, where: str):
         raise UsageError(f"{where}: missing key{'s' if len(missing) > 1 else ''} {', '.join(map(repr, missing))}")
 
 
+def _listed(data: dict, key: str, form: str) -> tuple:
+    """``data[key]`` as a tuple; a ValueError naming the key and the form when it is not a list."""
+    value = data[key]
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise ValueError(f"{key} must be a list {form}, got {key}={value!r}")
+    return tuple(value)
+
+
 def load_camera(path, *, notes: list | None = None) -> Camera:
     """A :class:`~rowlib.Camera` from a JSON or TOML camera file.
 
@@ -141,8 +149,9 @@ def load_camera(path, *, notes: list | None = None) -> Camera:
                              f"imageSize")
         else:
             _check_keys(data, _CAMERA_KEYS, _CAMERA_REQUIRED, where)
-            camera = Camera(data["height_m"], data["tilt_deg"], tuple(data["fov_deg"]), tuple(data["size"]),
-                            tuple(data.get("dist", (0.0,) * 5)))
+            camera = Camera(data["height_m"], data["tilt_deg"], _listed(data, "fov_deg", "[vertical, horizontal] degrees"),
+                            _listed(data, "size", "[H, W] pixels"),
+                            _listed(data, "dist", "[k1, k2, p1, p2, k3]") if "dist" in data else (0.0,) * 5)
     except (TypeError, ValueError) as exc:
         raise UsageError(f"{where}: {exc}") from None
     if camera.height < MIN_SIZE_PX[0] or camera.width < MIN_SIZE_PX[1]:

@@ -476,6 +476,10 @@ def test_camera_files_toml_and_opencv_json_give_the_paper_camera(tmp_path, frame
     ("K = [[277, 0, 159.5], [0, 290, 119.5], [0, 0, 1]]\nimage_size = [320, 240]\nheight_m = 1.1\ntilt_deg = 45\n"
      "size = [240, 320]\n", "unknown key 'size'"),
     ("height_m = = 1\n", "not valid TOML"),
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = 0.01\nsize = [240, 320]\n",
+     "fov_deg must be a list [vertical, horizontal] degrees, got fov_deg=0.01"),
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = [45, 60]\nsize = [240, 320]\ndist = 0.0\n", "dist must be a list"),
+    ("height_m = 1.1\ntilt_deg = 45\nfov_deg = [0.01, 0.01]\nsize = [240, 320]\n", "must be in [5, 170]"),
 ])
 def test_bad_camera_files_are_refused_by_name(tmp_path, text, message, capsys):
     path = tmp_path / "cam.toml"
