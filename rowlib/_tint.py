@@ -4,7 +4,7 @@ Without ``target_ab`` the reference takes the tint of every frame anew
 (:func:`~rowlib.segmentation.target_tint`: the mean (a*, b*) of the pixels
 that excess green with Otsu's threshold calls vegetation, over the whole
 frame), which costs milliseconds and leaves no segmentation table to reuse.
-:class:`TintFollower` gives the fast engines a tint per frame for about 15
+:class:`TintFollower` gives the fast engines a tint per frame for about 20-30
 microseconds (numba), and a tint that changes seldom, so that the exact
 segmentation table of :mod:`rowlib._colour_table` is rebuilt only then:
 
@@ -43,10 +43,10 @@ from .segmentation import rgb_to_lab
 __all__ = ["GRID_PX", "SMOOTHING", "STEP", "grid_step", "vegetation", "TintFollower"]
 
 #: Pixels of the estimation grid (at least; every s-th row and column, see :func:`grid_step`).
-#: On the twin's frames the estimate varies from frame to frame by about 3 (a*) and 5 (b*) CIE units
-#: with what the frame shows (weeds, soil), the same with 1024 grid pixels as with 512 or 256: the
-#: sampling adds nothing that matters, and the filter and the snap below absorb the rest.
-GRID_PX = 512
+#: On the twin's frames the grid's estimate is within 0.42 CIE units of the whole frame's tint
+#: (rms 0.2); with 512 pixels that error grows to 0.67-1.19 (rms 0.3-0.45): 512 would take the
+#: estimate from about 30 to 16 microseconds at the price of its accuracy.
+GRID_PX = 1024
 #: Weight of a frame's estimate in the filtered tint (half-life ln 2 / -ln(1 - SMOOTHING) = 5.2 frames).
 SMOOTHING = 1 / 8
 #: The tint's grid step and dead band, as a fraction of each radius of the ellipse.
