@@ -690,19 +690,19 @@ def _grids(h, w, lines, v_top, coarse_lines, sp, vpx, vph):
 def fit_rows(
     mask,
     *,
-    lines=32,
+    lines=48,
     coarse_lines=12,
     top_fraction=0.0,
     spacing_fraction=(0.12, 0.6),
     vp_x_fraction=(-0.25, 0.25),
     vp_height=(0.9, 2.2),
-    band_ratios=(0.05, 0.1, 0.2),
+    band_ratios=(0.05, 0.1, 0.2, 0.3),
     outer_weight=0.5,
     n_rows=7,
-    coarse_band_ratio=0.2,
+    coarse_band_ratio=0.1,
     confidence_band_ratio=0.25,
     curvature=True,
-    n_starts=3,
+    n_starts=5,
     n_phase=24,
 ):
     """Fit crop rows to a plant mask with an unknown camera (self-calibrating search).
@@ -739,8 +739,7 @@ def fit_rows(
         three central rows are the ones to place exactly.
     n_rows : int
         Rows in the template of the geometry search (odd, centred); the
-        confidence uses every row in the image. The default, 7, was chosen
-        on the twin's CRBD-like scenes (``make tune``; 5 before).
+        confidence uses every row in the image.
     coarse_band_ratio : float
         Band half-width (fraction of the spacing) of the coarse grid, in (0, 0.5).
     confidence_band_ratio : float
@@ -771,6 +770,12 @@ def fit_rows(
     Sections 2.3.3-2.3.4 (binary templates, XNOR counts on a subset of lines)
     and Eq. (2) (confidence), extended to an unknown geometry; see the module
     docstring for the search. Coordinates: pixel centres at integers.
+
+    The defaults of ``lines``, ``band_ratios``, ``outer_weight``, ``n_rows``,
+    ``coarse_band_ratio``, ``top_fraction``, ``n_starts`` and ``vp_height``
+    are the best configuration on the twin's CRBD-like scenes, chosen
+    without any real photograph (:mod:`rowlib.study.tuning`, ``make tune``,
+    table ``tuning_moved.csv``).
 
     Examples
     --------

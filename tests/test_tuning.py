@@ -75,3 +75,17 @@ def test_the_start_and_the_defaults_cover_the_grid():
     assert set(tuning.defaults()) == set(tuning.GRID) == set(tuning.START)
     for name, values in tuning.GRID.items():
         assert tuning.START[name] in values and tuning.defaults()[name] in values
+
+
+def test_the_defaults_are_the_committed_tunings_best_configuration():
+    # segment_crbd's and fit_rows' defaults must be the scenes' best of the last `make tune`
+    # (rank 1 of tuning_search.csv, chosen without any real image), not an older tuning's
+    import ast
+
+    search = tuning.read_tables()["search"]
+    best = search.loc[search["rank"] == 1].iloc[0]
+    for name, value in tuning.defaults().items():
+        committed = best[name]
+        if isinstance(committed, str):
+            committed = ast.literal_eval(committed)
+        assert committed == pytest.approx(value), f"{name}: default {value!r}, tuned {committed!r}"

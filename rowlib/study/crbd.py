@@ -546,7 +546,7 @@ def crda(rows_x, gt: GroundTruth, *, sigma: float = 0.1, max_shift: int = 3) -> 
 # ---------------------------------------------------------------------------
 
 
-def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, median_px: int = 5,
+def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, median_px: int = 0,
                  canopy_cover: float = 0.35) -> np.ndarray:
     """Vegetation mask of a real field image: excess green above its local mean.
 
@@ -587,9 +587,10 @@ def segment_crbd(rgb, *, window_fraction: float = 0.3, excess: float = 0.01, med
     Notes
     -----
     The defaults were chosen on the twin's CRBD-like scenes, never on the
-    real photographs (:mod:`rowlib.study.tuning`, ``make tune``; before it:
-    0.19, 0.03 and 3, chosen on CRBD's tuning split, and no closed-canopy
-    rule, ``canopy_cover=1``).
+    real photographs (:mod:`rowlib.study.tuning`, ``make tune``: on the
+    scenes of the calibrated twin the median filter is off; before the
+    tuning: 0.19, 0.03 and 3, chosen on CRBD's tuning split, and no
+    closed-canopy rule, ``canopy_cover=1``).
 
     Examples
     --------

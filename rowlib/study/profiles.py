@@ -16,8 +16,16 @@ from .._validate import check_int
 from .analyses import _segmented_frames
 from .sweeps import Sweep, _setup
 
-__all__ = ["folded_profile", "profile_shape", "row_fill", "LINE_HALF_WIDTH", "row_profiles", "profile_summary",
-           "row_calibration", "CALIBRATION_MARGIN"]
+__all__ = ["folded_profile", "profile_shape", "row_fill", "LINE_HALF_WIDTH", "REAL_SEGMENTATION", "row_profiles",
+           "profile_summary", "row_calibration", "CALIBRATION_MARGIN"]
+
+#: How the real photographs are segmented for their row profiles (excess green above its local
+#: mean, :func:`rowlib.study.crbd.segment_crbd`), fixed here rather than taken from
+#: ``segment_crbd``'s defaults: those are tuned on the twin's scenes (``make tune``), so taking
+#: them would let the twin move the real reference it is calibrated against. These are the
+#: values the twin's calibration was made with (the defaults of ``make tune`` on the scenes of
+#: the twin before its calibration), without the closed-canopy rule.
+REAL_SEGMENTATION = dict(window_fraction=0.3, excess=0.01, median_px=5, canopy_cover=1.0)
 
 
 def folded_profile(mask, phase, *, n_bins: int = 100) -> np.ndarray:
@@ -137,7 +145,7 @@ def _profiled(crbd_dir, *, n_frames: int, seed: int, n_bins: int, plants=("flat"
     for number, path in crbd.list_images(root / "Images").items():
         rgb = crbd.read_image(path)
         phase = crbd.row_phase(crbd.read_ground_truth(crbd.ground_truth_path(root / "GT", number)))
-        for name, mask in (("ExG above local mean", crbd.segment_crbd(rgb, canopy_cover=1.0)),
+        for name, mask in (("ExG above local mean", crbd.segment_crbd(rgb, **REAL_SEGMENTATION)),
                            ("ExG Otsu", segment_index(excess_green(rgb)))):
             yield "CRBD", name, folded_profile(mask, phase, n_bins=n_bins), row_fill(mask, phase)
     for crop in ("maize", "soybean"):
@@ -160,7 +168,7 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
     mask onto one row period by its rows (:func:`folded_profile`) makes the
     two comparable without a camera model: the phase is in row spacings in
     both. Real images are segmented twice, with :func:`rowlib.study.crbd.segment_crbd`
-    (excess green above its local mean, without its closed-canopy rule) and with
+    (excess green above its local mean, with the fixed :data:`REAL_SEGMENTATION`) and with
     Otsu's threshold of excess green; the twin's frames (weed_5, offset 0,
     indices ``0 .. n_frames - 1``) as the sweeps segment them, and also by
     their exact crop mask, for each plant model of ``plants``
