@@ -13,8 +13,15 @@ def test_yaw_sensitivity_finds_where_a_method_measures():
     assert list(table.index) == [("Hist", "No Dist."), ("Pattern", "20 Lines")]
     assert np.isfinite(table.to_numpy()).all()
     assert (table.sd_without_yaw_mm <= table.sd_mm + 1e-9).all()
-    # both look beyond the pivot, less than the far edge of the view (2.7 m) beyond it
-    assert ((table.slope_m > 0.0) & (table.slope_m < 1.6)).all()
+    # each reads the rows somewhere within the view: between the ground seen at the image bottom and at its top
+    from rowlib import Camera
+    from rowlib.study.whatif import centre_column_y
+    cam = Camera.paper()
+    pivot_m = centre_column_y(cam, cam.cy)
+    near_m, far_m = centre_column_y(cam, cam.size[0] - 1) - pivot_m, centre_column_y(cam, 0) - pivot_m
+    assert ((table.slope_m > near_m) & (table.slope_m < far_m)).all()
+    # the whole warped image weighs the far ground: the single histogram reads the rows beyond the pivot
+    assert table.loc[("Hist", "No Dist."), "slope_m"] > 0.0
 
 
 @pytest.mark.parametrize("n_frames", [0, 2, 2.5, True])

@@ -16,6 +16,7 @@ import rowlib.twin
 import rowlib.study.sweeps as ex
 from rowlib import Camera, Crop
 from rowlib.study.sweeps import CONDITIONS, VARIANTS, Sweep, Variant, make_algorithm, offsets_for, run_sweeps
+from rowlib.twin import TwinConfig
 from rowlib.multiband import MultiBandHistogram
 from rowlib.pattern import PatternMatcher
 from rowlib.single_histogram import SingleHistogram
@@ -130,17 +131,21 @@ def test_make_algorithm_scales_the_template_plants(small_cam):
     assert algo.plant_width_m == pytest.approx(1.2 * soy.plant_width_m, abs=1e-12)
 
 
-def test_make_algorithm_matches_the_templates_to_the_plant_model(small_cam):
+def test_the_templates_do_not_follow_the_twins_plant_model():
+    # the twin's plant model is one of its settings: the methods of every model are the same,
+    # templates of the crop's nominal plant volume (they followed the model once: ground bands for flat plants)
+    camera = Camera.paper()
+    built = {model: ex.build_algorithms(Sweep("soybean", "weed_5", (0.0,), per_offset=2,
+                                              twin=TwinConfig(plants=model)), camera, Crop.soybean())
+             for model in rowlib.twin.PLANT_MODELS}
     soy = Crop.soybean()
-    v = Variant("Pattern", "20 Lines")
-    flat = make_algorithm(v, small_cam, soy, "flat")
-    assert flat.plant_height_m == 0.0 and flat.plant_width_m == soy.plant_width_m
-    wide = make_algorithm(v.with_options(plant_width_factor=1.5), small_cam, soy, "flat")
-    assert wide.plant_width_m == pytest.approx(1.5 * soy.plant_width_m, abs=1e-12)
-    assert make_algorithm(v, small_cam, soy, "standing").plant_height_m == soy.plant_height_m
-    assert make_algorithm(v, small_cam, soy).plant_height_m == soy.plant_height_m
-    with pytest.raises(ValueError, match="plants"):
-        make_algorithm(v, small_cam, soy, "lying")
+    for model, pairs in built.items():
+        for (v, algo), (_, ref) in zip(pairs, built["flat"]):
+            if v.algorithm == "Pattern":
+                assert (algo.plant_height_m, algo.plant_width_m) == (soy.plant_height_m, soy.plant_width_m)
+                assert np.array_equal(algo.templates, ref.templates), (model, v)
+    with pytest.raises(TypeError):
+        make_algorithm(Variant("Pattern", "20 Lines"), camera, soy, "flat")     # no way to pass a plant model
 
 
 def test_methods_see_only_the_camera_the_crop_and_their_options(monkeypatch):

@@ -24,7 +24,7 @@ def sets():
 
 
 def test_every_set_names_its_table_and_builds_valid_sweeps(sets):
-    assert set(sets) == {"pivots", "yaw", "estimators", "lens", "width", "combined", "noise", "weeds", "sizes"}
+    assert set(sets) == {"pivots", "yaw", "estimators", "lens", "width", "volume", "combined", "noise", "weeds", "sizes"}
     for whatif in sets.values():
         assert whatif.table.startswith("beyond_")
         for case in whatif.cases.values():

@@ -100,6 +100,8 @@ DESCRIPTIONS = [
      "the reduced check with our histogram estimators in place of the paper's words"),
     ("tables/beyond_lens.csv", "make whatif (09_open_choices)", "the reduced check with an ideal and a stronger lens"),
     ("tables/beyond_template_width.csv", "make whatif (09_open_choices)", "the reduced check with narrower templates"),
+    ("tables/beyond_template_volume.csv", "make whatif (09_open_choices)",
+     "the reduced check with templates of the plants' ground band instead of their volume"),
     ("tables/beyond_combined.csv", "make whatif (09_open_choices)", "the reduced check with the closest choices joined"),
     ("tables/beyond_plant_noise.csv", "make whatif (09_open_choices)", "each method's scatter with the plants' own noise switched off"),
     ("tables/beyond_plant_noise_check.csv", "make whatif (09_open_choices)", "the reduced check on twins with quieter plants"),

@@ -18,9 +18,9 @@ and sprites, so a re-run recomputes only what changed.
 The conditions follow the paper: weed cover 5, 20, 40, 60 % with 5 % missing
 plants, and missing plants 5, 40, 60 % whose 5 % set is the 20 %-weed set.
 The twin's crop plants are flat by default (``Sweep.twin.plants``, see
-:mod:`rowlib.twin`), and the pattern templates are then the ground band of
-the crop's nominal plant width (:func:`build_algorithms`: the methods see the
-camera, the crop and their options, nothing measured on the twin).
+:mod:`rowlib.twin`); the methods see the camera, the crop and their options,
+nothing of the twin (:func:`build_algorithms`): the pattern templates take the
+crop's nominal plant volume whatever the twin's plant model.
 """
 
 from __future__ import annotations
@@ -198,10 +198,10 @@ def code_fingerprint() -> str:
 def build_algorithms(sweep: Sweep, camera: Camera, crop: Crop) -> list:
     """The (variant, algorithm) pairs of a sweep, from the camera, the crop and the variants' options only.
 
-    Nothing of the twin reaches a method but its plant model (flat, top or
-    standing, known in advance): no rendered frame, mask or measured width.
+    Nothing of the twin reaches a method: no rendered frame, mask or
+    measured width, and none of the twin's settings (its plant model either).
     """
-    return [(v, make_algorithm(v, camera, crop, sweep.twin_config().plants)) for v in sweep.variants]
+    return [(v, make_algorithm(v, camera, crop)) for v in sweep.variants]
 
 
 @lru_cache(maxsize=16)

@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 
-from .._validate import check_choice
 from ..camera import Camera
 from ..crop import Crop
 from ..multiband import MultiBandHistogram
 from ..pattern import PatternMatcher
 from ..single_histogram import SingleHistogram
-from ..twin.field import GROUND_PLANT_MODELS, PLANT_MODELS
 
 __all__ = ["TABLE", "VARIANTS", "ORDER", "GUIDANCE", "KEYS", "Variant", "make_algorithm"]
 
@@ -74,20 +72,19 @@ class Variant:
 VARIANTS = tuple(Variant(algorithm, variant) for algorithm, variant in ORDER)
 
 
-def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "standing"):
+def make_algorithm(variant: Variant, camera: Camera, crop: Crop):
     """The algorithm object of a table row (section 2.3), from what a farmer knows.
 
     A method is built from the camera, the crop's nominal numbers and its own
-    options: nothing measured on rendered frames or masks reaches it. Every
-    window and range comes from the camera geometry. ``plants`` is the plant
-    model of the scene (:data:`~rowlib.twin.PLANT_MODELS`, known in advance,
-    as the paper's twin is two-dimensional): the pattern templates take the
-    crop's plant volume for standing plants, and for plants on the ground
-    (flat or seen from above) the ground band of the crop's plant width
-    (``plant_height_m=0``).
+    options: nothing of the twin reaches it (no rendered frame, mask or
+    measured width, and none of its settings: how the twin draws its plants
+    does not shape the templates). Every window and range comes from the
+    camera geometry. The pattern templates take the crop's plant volume
+    (height and width, section 2.3.3: "the volume occupied around the sowing
+    line ... using a perspective representation"), scaled by the variant's
+    ``plant_height_factor`` and ``plant_width_factor`` when it has them.
     """
     opts = dict(variant.options)
-    check_choice(plants, "plants", PLANT_MODELS)
     row = (variant.algorithm, variant.variant)
     if row not in GUIDANCE:
         known = sorted({a for a, _ in ORDER})
@@ -99,10 +96,9 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop, plants: str = "
     method = kwargs.pop("method")
     if method == "pattern":
         # a wrong guess of the plants: template volume scaled from the crop's
-        on_ground = plants in GROUND_PLANT_MODELS
-        sizes = dict(height=0.0 if on_ground else crop.plant_height_m, width=crop.plant_width_m)
+        sizes = dict(height=crop.plant_height_m, width=crop.plant_width_m)
         for name in ("height", "width"):
             factor = opts.pop(f"plant_{name}_factor", None)
-            if factor is not None or on_ground:
-                opts[f"plant_{name}_m"] = sizes[name] * (1.0 if factor is None else float(factor))
+            if factor is not None:
+                opts[f"plant_{name}_m"] = sizes[name] * float(factor)
     return _CLASSES[method](camera, crop, **kwargs, **opts)

@@ -217,6 +217,8 @@ def whatif_sets(camera: Camera | None = None) -> dict:
       whole image), one at a time and all three;
     - ``lens``: an ideal lens and one 1.5 times as strong as the default;
     - ``width``: pattern templates 0.9-0.5 times the crop's plant width;
+    - ``volume``: pattern templates of the ground band of the crop's plant
+      width (no height) in place of its plant volume;
     - ``combined``: the pivot and the template widths that came closest, joined;
     - ``noise``: plants with less dither and rotation, symmetric, without yaw;
     - ``weeds``: the same cover made of smaller or larger weeds;
@@ -289,6 +291,11 @@ def whatif_sets(camera: Camera | None = None) -> dict:
         "width": WhatIf("beyond_template_width", "width", {
             name: Case({"factor": 1.0 if f is None else float(f)}, variants=pattern_width(f))
             for name, f in widths.items()}, extra="pattern_all_weed_ends_mm"),
+        "volume": WhatIf("beyond_template_volume", "templates", {
+            "the crop's plant volume (default)": Case({"height_factor": 1.0}),
+            "the ground band of its width": Case({"height_factor": 0.0},
+                                                 variants={"Pattern": {"plant_height_factor": 0.0}})},
+            extra="pattern_all_weed_ends_mm"),
         "combined": WhatIf("beyond_combined", "case", {
             name: Case({"factor": factor, "yaw_pivot_m": centre_m if pivot is None else pivot,
                         "vp_noise_deg": default_yaw if yaw is None else yaw},
