@@ -29,7 +29,8 @@ Pattern method (section 2.3.4): only what the analysed lines need
     analysed rows are bit for bit the reference's. They are then packed into
     64-bit words and scored against the templates, packed once at
     construction, with XOR and ``numpy.bitwise_count``; the offset and
-    confidence come from the reference matcher's own scoring.
+    confidence come from the reference matcher's own scoring (the numba engine
+    repeats its float64 operations in the compiled call).
 
 Histogram methods (sections 2.3.1, 2.3.2): the reference's calls
     The undistortion (nearest-neighbour remap of the mask) followed by the
@@ -43,8 +44,9 @@ Two engines do the per-frame work after OpenCV has widened the pixels to RGBA:
 
 ``numba``
     :mod:`rowlib._kernels`: one compiled call per frame does the table
-    look-up (the table as bits, 2 MB), the median, the dilation, the packing
-    and the XOR popcount. The numpy passes below each touch the whole window
+    look-up (the table as bits, 2 MB), the median, the dilation, the packing,
+    the XOR popcount and, for :meth:`FastPath.measure`, the offset and
+    confidence of the scores. The numpy passes below each touch the whole window
     stack, and on a small frame those passes and the cost of each call set the
     time, not the arithmetic.
 ``numpy``
@@ -170,8 +172,16 @@ class FastPath:
             self._kernel_rows = np.empty((n_rows, w), np.uint8)
             self._kernel_xor = np.empty(n_off, np.int64)
             self._win_words = self._win_rgba.view(np.uint32).reshape(n_rows, n_win, w)
-            _kernels.window_scores(self._win_words, np.zeros(1 << 21, np.uint8), self._kernel_k, self._kernel_d,
-                                   self._templates64, self._kernel_rows, self._kernel_xor)  # compile or load now
+            # ... and the matcher's offsets, for the offset and confidence in the same call (measure)
+            self._kernel_offsets = np.ascontiguousarray(pm.offsets_m, np.float64)
+            self._kernel_uniform = np.ascontiguousarray(pm._uniform, np.bool_)
+            self._kernel_banks = len(pm.size_factors)
+            zeros = np.zeros(1 << 21, np.uint8)                                    # compile or load now
+            _kernels.window_scores(self._win_words, zeros, self._kernel_k, self._kernel_d,
+                                   self._templates64, self._kernel_rows, self._kernel_xor)
+            _kernels.window_measure(self._win_words, zeros, self._kernel_k, self._kernel_d, self._templates64,
+                                    self._kernel_rows, self._kernel_xor, self._kernel_offsets,
+                                    self._kernel_uniform, self._kernel_banks)
 
     # ------------------------------------------------------------------ per frame
     def segment(self, rgb) -> np.ndarray:
@@ -207,10 +217,13 @@ class FastPath:
         if self.method != "pattern":
             return self.algorithm.measure(self.segment(rgb))
         if self._fused:
-            n_on = self._kernel(self._windows(rgb))
+            # one compiled call from the windows to the offset and confidence (_from_scores' own arithmetic)
+            n_on, offset, conf = _kernels.window_measure(
+                self._windows(rgb), self._bits, self._kernel_k, self._kernel_d, self._templates64,
+                self._kernel_rows, self._kernel_xor, self._kernel_offsets, self._kernel_uniform, self._kernel_banks)
             if n_on == 0 or n_on == self._n_bits:
                 return NO_PATTERN
-            return self.algorithm._from_scores(self._n_bits - self._kernel_xor)
+            return Measurement(offset, conf)
         return self._score(self.analysed(rgb))
 
     def scores(self, rgb) -> np.ndarray:

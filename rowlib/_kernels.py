@@ -11,15 +11,22 @@ same integer arithmetic in one compiled call per frame, by numba:
   window, the binary k x k median (a window sum and a threshold), the d x d
   dilation, the packing into 64-bit words and the XOR popcount against every
   template (section 2.3.4);
+* :func:`window_measure`: :func:`window_scores`, then the offset and
+  confidence of the scores with the float64 operations, in the same order, of
+  ``rowlib.pattern.PatternMatcher._from_scores`` (best bank, best offset,
+  parabola, Eq. (2)), so that the fast path's ``measure`` is one call;
 * :func:`vegetation`: the pixels of the automatic tint's grid above Otsu's
   level of chromatic green (:mod:`rowlib._tint`);
 * :func:`cell_bits` and :func:`set_bits`: a segmentation table built from the
   Lab cells of the colours (:mod:`rowlib._colour_table`).
 
 They take the table as bits (2 MB instead of the 16 MB bool table, and faster
-to look up here). Everything is integer arithmetic, so the results are the
-reference's bit for bit; the tests check that on twin frames for every variant
-and filter option.
+to look up here). Everything but the last step of :func:`window_measure` is
+integer arithmetic, and that step repeats the reference's float64 operations,
+so the results are the reference's bit for bit; the tests check that on twin
+frames for every variant and filter option. The look-up, one scalar load per
+pixel, is most of :func:`window_scores`' time; the filter passes are written
+to vectorise (see ``_filter_rows``).
 
 ``HAVE_NUMBA`` is False when numba cannot be imported; the fast path then keeps
 its numpy engine. Compiled code is cached next to this file (``cache=True``),
@@ -36,7 +43,7 @@ try:  # numba is optional: the numpy engine of rowlib._fast needs none of this
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "segment_words", "window_scores", "cell_bits", "set_bits",
+__all__ = ["HAVE_NUMBA", "segment_words", "window_scores", "window_measure", "cell_bits", "set_bits",
            "vegetation"]
 
 
@@ -142,15 +149,6 @@ if HAVE_NUMBA:
             out[j] = _bit(bits, words[j])
         return out
 
-    @njit(inline="always", **_JIT)
-    def _edges(w, r):
-        """The columns within ``r`` of either edge of a row ``w`` wide (repeats are harmless)."""
-        e = np.empty(2 * r, np.int64)
-        for x in range(r):
-            e[x] = min(x, w - 1)
-            e[r + x] = max(w - 1 - x, 0)
-        return e
-
     @njit(**_JIT)
     def window_scores(words, bits, k, d, templates, rows_out, xor_out):
         """Analysed rows and XOR counts of one frame's window stack.
@@ -184,61 +182,127 @@ if HAVE_NUMBA:
         return _score(out, templates, xor_out)
 
     @njit(**_JIT)
+    def window_measure(words, bits, k, d, templates, rows_out, xor_out, offsets, uniform, n_banks):
+        """:func:`window_scores`, then the offset and confidence of the scores.
+
+        The scores are ``n_bits - xor_out``; ``offsets`` (float64) and ``uniform``
+        (bool) are :class:`~rowlib.pattern.PatternMatcher`'s ``offsets_m`` and
+        ``_uniform``, ``n_banks`` its number of size factors. Returns
+        ``(n_on, offset_m, confidence)``, the last two exactly those of
+        ``PatternMatcher._from_scores`` (the same float64 operations in the same
+        order; meaningless when ``n_on`` is 0 or every pixel, where the fast
+        path returns ``NO_PATTERN``).
+        """
+        n_on = window_scores(words, bits, k, d, templates, rows_out, xor_out)
+        offset, conf = _offset_confidence(rows_out.size - xor_out, offsets, uniform, n_banks)
+        return n_on, offset, conf
+
+    @njit(**_JIT)
+    def _offset_confidence(scores, offsets, uniform, n_banks):
+        # PatternMatcher._from_scores: the bank whose best score is highest (best_bank, the first
+        # on a tie, as numpy.argmax), in it the first best offset, the parabola through it and its
+        # neighbours where the steps are uniform, and Eq. (2)
+        n = offsets.shape[0]
+        bank, top = 0, scores[0]
+        for b in range(n_banks):
+            for j in range(b * n, (b + 1) * n):
+                if scores[j] > top:
+                    bank, top = b, scores[j]
+        s = scores[bank * n:(bank + 1) * n]
+        k, lo = 0, s[0]
+        for j in range(n):
+            if s[j] > s[k]:
+                k = j
+            lo = min(lo, s[j])
+        hi, lo = np.float64(s[k]), np.float64(lo)
+        offset = offsets[k]
+        if uniform[k]:
+            a, c = np.float64(s[k - 1]), np.float64(s[k + 1])
+            den = a - 2 * hi + c
+            if den < 0:
+                offset += 0.5 * (a - c) / den * (offsets[k + 1] - offsets[k])
+        conf = (hi - lo) / (hi + lo) if hi + lo > 0 else 0.0
+        return offset, conf
+
+    @njit(**_JIT)
     def _filter(words, bits, k, d, out):
-        # Every pass runs over all analysed rows at once (one long loop vectorises, many short
-        # ones do not); the few columns whose k x k or d x d neighbourhood crosses a row's edge
-        # are then redone with the edge column replicated.
+        # the k x k window sums fit in uint8 up to k = 15 (the paper's 7: at most 49), else in uint16
         n_rows, n_win, w = words.shape
-        n = n_rows * w
-        kk, dd = k // 2, d // 2
+        q = max(k // 2, d // 2)
+        n = n_rows * (w + 2 * q)
         majority = (k * k + 1) // 2
-        seg = np.empty((k + d - 1, n), np.uint8)   # window row r of every analysed row, side by side
+        if k * k <= 255:
+            _filter_rows(words, bits, k, d, out, np.zeros(n, np.uint8), np.uint8(majority))
+        else:
+            _filter_rows(words, bits, k, d, out, np.zeros(n, np.uint16), np.uint16(majority))
+
+    @njit(**_JIT)
+    def _filter_rows(words, bits, k, d, out, box_pad, majority):
+        # The analysed rows lie side by side in rows of n = n_rows * (w + 2q) bytes, each row's w
+        # columns between q slack columns on either side (q = max(k // 2, d // 2)). Every pass is
+        # then one long loop over all analysed rows (long loops vectorise, short ones much less
+        # well), and the border replication of medianBlur and dilate is the slack filled with the
+        # edge column: no edge columns to redo. Two things keep the loops vectorised: explicit
+        # loops rather than numba slice assignments (those are element by element), and array
+        # indices that are sums of non-negative terms (a possibly negative index gets numba's
+        # wrap-around test, which the vectoriser cannot lift). The sums are uint8 (uint16 when
+        # k * k > 255) and ``majority`` has their type, so the compare stays narrow as well.
+        n_rows, n_win, w = words.shape
+        kk, dd = k // 2, d // 2
+        q = max(kk, dd)
+        s = w + 2 * q                              # stride of the analysed rows
+        n = n_rows * s
+        # 1. table look-up of window rows 0 .. k + d - 2 of every analysed row, into the padded layout
+        seg = np.empty((k + d - 1, n), np.uint8)
         for i in range(n_rows):
             for r in range(k + d - 1):
-                win, dst = words[i, r], seg[r, i * w:(i + 1) * w]
+                win, dst = words[i, r], seg[r, i * s + q:i * s + q + w]
                 for x in range(w):
                     dst[x] = _bit(bits, win[x])
-        pad = np.empty(n + k - 1, np.uint16)       # vertical k-sums, kk slack on either side
-        col = pad[kk:kk + n]
-        box = np.empty(n, np.uint16)               # k x k sums (k <= 255 fits)
-        on_pad = np.zeros(n + d - 1, np.uint8)     # OR of the d median rows, dd slack on the left
-        on = on_pad[dd:dd + n]
-        col[:] = seg[0]
+        # 2. for each median row j = 0 .. d - 1 (window row kk + j): vertical k-sums (a running
+        #    update from row j - 1), the edge columns replicated into the slack, horizontal k-sums,
+        #    the majority threshold, ORed into ``on`` (the vertical part of the dilation)
+        col = np.empty(n, np.uint8)                # vertical sums: at most k <= 255
+        on = np.zeros(n, np.uint8)
+        box = box_pad[kk:]                         # box[m] is the k x k sum centred on column m + kk
+        row = seg[0]
+        for m in range(n):
+            col[m] = row[m]
         for r in range(1, k):
             row = seg[r]
             for m in range(n):
                 col[m] += row[m]
-        k_edges, d_edges = _edges(w, kk), _edges(w, max(dd, d - 1 - dd))
-        for j in range(d):                         # median rows p - dd .. p + dd of the windows
+        for j in range(d):
             if j > 0:
                 add, sub = seg[j + k - 1], seg[j - 1]
                 for m in range(n):
                     col[m] = col[m] + add[m] - sub[m]
-            box[:] = pad[:n]
+            for i in range(n_rows):
+                lo, hi = i * s + q, i * s + q + w - 1
+                for t in range(1, kk + 1):
+                    col[lo - t] = col[lo]
+                    col[hi + t] = col[hi]
+            for m in range(n - 2 * kk):
+                box[m] = col[m]
             for t in range(1, k):
-                for m in range(n):
-                    box[m] += pad[m + t]
-            for i in range(n_rows):
-                base = i * w
-                for x in k_edges:
-                    s = 0
-                    for t in range(-kk, kk + 1):
-                        s += col[base + min(max(x + t, 0), w - 1)]
-                    box[base + x] = s
+                for m in range(n - 2 * kk):
+                    box[m] += col[m + t]
             for m in range(n):
-                on[m] |= np.uint8(box[m] >= majority)
-        out[:] = on_pad[:n]
-        for t in range(1, d):
-            for m in range(n):
-                out[m] |= on_pad[m + t]
-        if d > 1:
-            for i in range(n_rows):
-                base = i * w
-                for x in d_edges:
-                    v = np.uint8(0)
-                    for t in range(-dd, d - dd):
-                        v |= on[base + min(max(x + t, 0), w - 1)]
-                    out[base + x] = v
+                on[m] |= box_pad[m] >= majority
+        # 3. horizontal part of the dilation, anchored at dd: the edge columns replicated into the
+        #    slack, then out[x] = OR of on[x - dd .. x + d - 1 - dd], written compactly per row
+        for i in range(n_rows):
+            lo, hi = i * s + q, i * s + q + w - 1
+            for t in range(1, q + 1):
+                on[lo - t] = on[lo]
+                on[hi + t] = on[hi]
+        for i in range(n_rows):
+            src, dst = on[i * s + q - dd:], out[i * w:(i + 1) * w]
+            for x in range(w):
+                dst[x] = src[x]
+            for t in range(1, d):
+                for x in range(w):
+                    dst[x] |= src[x + t]
 
     @njit(**_JIT)
     def _score(flat, templates, xor_out):
