@@ -40,7 +40,7 @@ from .sources import MIN_SIZE_PX, ImageFile, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE",
-           "ALL_LINES_MIN_CONFIDENCE"]
+           "ALL_LINES_MIN_CONFIDENCE", "FEW_LINES_MIN_CONFIDENCE"]
 
 #: Columns of the output CSV.
 HEADER = ("source", "frame", "time_s", "offset_m", "confidence", "accepted", "filtered_offset_m", "holding")
@@ -49,13 +49,16 @@ HEADER = ("source", "frame", "time_s", "offset_m", "confidence", "accepted", "fi
 #: threshold): the thresholds of results/tables/confidence_thresholds.csv
 #: (notebook 06, the twin's frames of every data set, best balanced accuracy
 #: between frames within the paper's tolerance and the others), rounded to two
-#: decimals. Pattern: 0.247 / 0.252 with 20 / 10 lines, 0.25 for a number of
-#: lines, and 0.195 with all lines (:data:`ALL_LINES_MIN_CONFIDENCE`); single:
-#: "Hist, With Dist." 0.341; multiband: "Hists, With Dist." 0.804 (the CLI
-#: measures the frames as captured, without correcting the lens distortion).
-DEFAULT_MIN_CONFIDENCE = {"pattern": 0.25, "single": 0.34, "multiband": 0.80}
+#: decimals. Pattern: 0.154 with 20 lines (the default), 0.165 with 10 lines
+#: (:data:`FEW_LINES_MIN_CONFIDENCE`, for 10 lines or fewer) and 0.134 with all
+#: lines (:data:`ALL_LINES_MIN_CONFIDENCE`); single: "Hist, With Dist." 0.341;
+#: multiband: "Hists, With Dist." 0.804 (the CLI measures the frames as
+#: captured, without correcting the lens distortion).
+DEFAULT_MIN_CONFIDENCE = {"pattern": 0.15, "single": 0.34, "multiband": 0.80}
 #: The pattern method's default threshold with ``--lines all``.
-ALL_LINES_MIN_CONFIDENCE = 0.20
+ALL_LINES_MIN_CONFIDENCE = 0.13
+#: The pattern method's default threshold with ``--lines 10`` or fewer.
+FEW_LINES_MIN_CONFIDENCE = 0.17
 
 #: Above this many frames a progress bar is shown (unless --quiet).
 _PROGRESS_MIN_FRAMES = 5
@@ -277,7 +280,7 @@ crop file (JSON or TOML): name (optional), row_spacing_m, plant_spacing_m,
 plant_height_m, plant_width_m (metres).
 
 default --min-confidence per method: pattern {DEFAULT_MIN_CONFIDENCE['pattern']} \
-({ALL_LINES_MIN_CONFIDENCE} with --lines all), single {DEFAULT_MIN_CONFIDENCE['single']}, multiband \
+({ALL_LINES_MIN_CONFIDENCE} with --lines all, {FEW_LINES_MIN_CONFIDENCE} with 10 lines or fewer), single {DEFAULT_MIN_CONFIDENCE['single']}, multiband \
 {DEFAULT_MIN_CONFIDENCE['multiband']}
 (results/tables/confidence_thresholds.csv: the thresholds that best separate the
 twin's frames within the paper's tolerance from the others).
@@ -590,6 +593,8 @@ def _measure(args) -> int:
         min_conf = args.min_confidence
     elif args.method == "pattern" and lines is None:
         min_conf = ALL_LINES_MIN_CONFIDENCE
+    elif args.method == "pattern" and lines <= 10:
+        min_conf = FEW_LINES_MIN_CONFIDENCE
     else:
         min_conf = DEFAULT_MIN_CONFIDENCE[args.method]
     try:

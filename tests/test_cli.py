@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from rowlib import Camera, Crop, Guidance
-from rowlib.cli import ALL_LINES_MIN_CONFIDENCE, DEFAULT_MIN_CONFIDENCE, HEADER, main, row_polylines
+from rowlib.cli import (ALL_LINES_MIN_CONFIDENCE, DEFAULT_MIN_CONFIDENCE, FEW_LINES_MIN_CONFIDENCE, HEADER, main,
+                        row_polylines)
 from rowlib.twin import FieldTwin
 
 REPO = Path(__file__).resolve().parents[1]
@@ -573,8 +574,8 @@ def test_default_thresholds_follow_the_study_table():
         table = {(r["algorithm"], r["variant"]): float(r["threshold"]) for r in csv.DictReader(f)}
     assert DEFAULT_MIN_CONFIDENCE["multiband"] == pytest.approx(table["Hists", "With Dist."], abs=0.005)
     assert DEFAULT_MIN_CONFIDENCE["single"] == pytest.approx(table["Hist", "With Dist."], abs=0.005)
-    for variant in ("20 Lines", "10 Lines"):
-        assert DEFAULT_MIN_CONFIDENCE["pattern"] == pytest.approx(table["Pattern", variant], abs=0.005)
+    assert DEFAULT_MIN_CONFIDENCE["pattern"] == pytest.approx(table["Pattern", "20 Lines"], abs=0.005)
+    assert FEW_LINES_MIN_CONFIDENCE == pytest.approx(table["Pattern", "10 Lines"], abs=0.005)
     assert ALL_LINES_MIN_CONFIDENCE == pytest.approx(table["Pattern", "All Lines"], abs=0.005)
 
 
@@ -633,3 +634,15 @@ def test_lines_all_analyses_every_row_with_its_own_threshold(tmp_path, frames, t
     assert float(row["confidence"]) == pytest.approx(every_row.confidence, abs=5e-5)
     assert every_row.confidence != twenty.confidence                  # not the default 20 lines
     assert f"confidence >= {ALL_LINES_MIN_CONFIDENCE:g}" in err
+
+
+def test_ten_lines_use_their_own_threshold(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--lines", "10", "--out", tmp_path / "o.csv",
+                       tint_arg(tint)], capsys)
+    assert status == 0, err
+    assert f"confidence >= {FEW_LINES_MIN_CONFIDENCE:g}" in err
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--lines", "12", "--out", tmp_path / "p.csv",
+                       tint_arg(tint)], capsys)
+    assert status == 0, err
+    assert f"confidence >= {DEFAULT_MIN_CONFIDENCE['pattern']:g}" in err
