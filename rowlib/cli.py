@@ -280,7 +280,8 @@ crop file (JSON or TOML): name (optional), row_spacing_m, plant_spacing_m,
 plant_height_m, plant_width_m (metres).
 
 default --min-confidence per method: pattern {DEFAULT_MIN_CONFIDENCE['pattern']} \
-({ALL_LINES_MIN_CONFIDENCE} with --lines all, {FEW_LINES_MIN_CONFIDENCE} with 10 lines or fewer), single {DEFAULT_MIN_CONFIDENCE['single']}, multiband \
+({ALL_LINES_MIN_CONFIDENCE} with --lines all,
+{FEW_LINES_MIN_CONFIDENCE} with 10 lines or fewer), single {DEFAULT_MIN_CONFIDENCE['single']}, multiband \
 {DEFAULT_MIN_CONFIDENCE['multiband']}
 (results/tables/confidence_thresholds.csv: the thresholds that best separate the
 twin's frames within the paper's tolerance from the others).

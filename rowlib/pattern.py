@@ -307,6 +307,8 @@ class PatternMatcher:
         return int(np.argmax(scores.reshape(len(self.size_factors), -1).max(axis=1)))
 
     def _from_scores(self, scores) -> Measurement:
+        # rowlib._kernels._offset_confidence repeats these float64 operations, in this order, for the
+        # numba fast path: a change here must be made there too (the fast-path tests compare the two)
         scores = np.asarray(scores)
         if len(self.size_factors) > 1:
             n = self.offsets_m.size

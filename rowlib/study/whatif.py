@@ -219,7 +219,8 @@ def whatif_sets(camera: Camera | None = None) -> dict:
     - ``width``: pattern templates 0.9-0.5 times the crop's plant width;
     - ``volume``: pattern templates of the ground band of the crop's plant
       width (no height) in place of its plant volume;
-    - ``combined``: the pivot and the template widths that came closest, joined;
+    - ``combined``: the pivot 0.2 m beyond the centre and templates 0.8 or
+      0.7 times as wide (the closest choices with ground-band templates), joined;
     - ``noise``: plants with less dither and rotation, symmetric, without yaw;
     - ``weeds``: the same cover made of smaller or larger weeds;
     - ``sizes``: plants 0.75 and 1.25 times the crop's size.
