@@ -7,8 +7,10 @@ on its default, fast path and of ``Guidance(..., engine="reference")``, the
 straightforward implementation, in alternating passes over the same twin
 frames in the same run, and prints the time per frame (the median over passes
 of a pass's mean: work done every few frames, as the automatic tint's
-estimate, counts at its share), the spread of single calls, the mean and the
-ratio, with the machine they ran on. Both with the automatic tint (the
+estimate, counts at its share), the spread of single calls, the mean, the
+call that opens each pass (``fast_cold_us``: right after the reference's pass,
+with the caches full of its data, timed apart from the pass) and the ratio,
+with the machine they ran on. Both with the automatic tint (the
 default: the reference takes every frame's tint anew, the fast path follows
 it) and with the twin's crop tint fixed. Then every fast engine installed
 (numba, numpy) is checked to give, on every frame, exactly the reference's

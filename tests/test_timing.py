@@ -1,6 +1,7 @@
 """rowlib.study.timing: the helpers and tables work; no timing assertions (times are not tested)."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -28,9 +29,27 @@ def test_compare_per_frame_alternates_passes():
     fast = lambda f: log.append(("fast", f))        # noqa: E731
     ref = lambda f: log.append(("ref", f))          # noqa: E731
     tf, tr = compare_per_frame(fast, ref, ["a", "b"], warmup=0, repeats=2)
-    assert log == [("fast", "a"), ("fast", "b"), ("ref", "a"), ("ref", "b"),
-                   ("ref", "a"), ("ref", "b"), ("fast", "a"), ("fast", "b")]
+    # each pass opens with a call on the last frame, timed apart (cold_s), then times every frame
+    assert log == [("fast", "b"), ("fast", "a"), ("fast", "b"), ("ref", "b"), ("ref", "a"), ("ref", "b"),
+                   ("ref", "b"), ("ref", "a"), ("ref", "b"), ("fast", "b"), ("fast", "a"), ("fast", "b")]
     assert tf.n == tr.n == 4
+
+
+def test_the_call_opening_a_pass_is_timed_apart():
+    # a per-frame function whose first call after the other implementation's pass is slow
+    state = {"last": None}
+
+    def make(name, cold_s):
+        def fn(frame):
+            if state["last"] != name:
+                time.sleep(cold_s)
+            state["last"] = name
+        return fn
+
+    tf, tr = compare_per_frame(make("fast", 0.02), make("ref", 0.0), ["a", "b", "c"], warmup=0, repeats=4)
+    assert tf.cold_s >= 0.02 > tf.pass_median_s and tf.q95_s < 0.02
+    assert tr.cold_s < 0.02
+    assert np.isnan(time_per_frame(len, ["x"], warmup=0, repeats=1).cold_s)
 
 
 @pytest.mark.parametrize("kwargs, match", [(dict(warmup=-1), "warmup"), (dict(repeats=0), "repeats"),
@@ -99,7 +118,8 @@ def test_timing_table_shape_and_exactness(tint):
 def test_bench_table_columns():
     table = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0, repeats=1)
     assert list(table.columns) == ["tint", "algorithm", "variant", "engine", "fast_us", "fast_q25_us",
-                                   "fast_q75_us", "fast_mean_us", "reference_us", "speedup", "tints", "exact", "n"]
+                                   "fast_q75_us", "fast_mean_us", "fast_cold_us", "reference_us", "speedup",
+                                   "tints", "exact", "n"]
     assert list(table.tint) == ["fixed", "auto"]
     assert table.exact.all() and (table.speedup > 0).all() and (table.tints >= 1).all()
     assert (table.engine == resolve_engine("auto")).all()

@@ -65,6 +65,9 @@ class FrameTiming(NamedTuple):
     every frame once, so work done every few frames (the automatic tint's
     estimate, every :data:`rowlib._tint.ESTIMATE_EVERY` frames) counts at its
     share, where the median of single calls would leave it out.
+    ``cold_s`` is the median of the calls that open each pass of
+    :func:`compare_per_frame`, timed apart from the pass: their caches still
+    hold the other implementation's data (NaN for :func:`time_per_frame`).
     """
 
     median_s: float
@@ -75,10 +78,12 @@ class FrameTiming(NamedTuple):
     n: int
     mean_s: float = float("nan")
     pass_median_s: float = float("nan")
+    cold_s: float = float("nan")
 
     @classmethod
-    def from_samples(cls, samples, per_pass: int | None = None) -> "FrameTiming":
-        """Statistics of single-call times; ``per_pass`` consecutive samples make one pass."""
+    def from_samples(cls, samples, per_pass: int | None = None, cold=None) -> "FrameTiming":
+        """Statistics of single-call times; ``per_pass`` consecutive samples make one pass;
+        ``cold`` the times of the calls that opened the passes (:attr:`cold_s`)."""
         s = np.asarray(samples, dtype=float)
         q05, q25, q50, q75, q95 = np.quantile(s, [0.05, 0.25, 0.5, 0.75, 0.95])
         passes = float("nan")
@@ -87,7 +92,9 @@ class FrameTiming(NamedTuple):
             if s.size % per_pass:
                 raise ValueError(f"{s.size} samples do not make whole passes of per_pass={per_pass}")
             passes = float(np.median(s.reshape(-1, per_pass).mean(axis=1)))
-        return cls(float(q50), float(q25), float(q75), float(q05), float(q95), int(s.size), float(s.mean()), passes)
+        cold_s = float(np.median(cold)) if cold is not None and len(cold) else float("nan")
+        return cls(float(q50), float(q25), float(q75), float(q05), float(q95), int(s.size), float(s.mean()), passes,
+                   cold_s)
 
 
 def _check_timing_args(frames, warmup, repeats):
@@ -146,6 +153,11 @@ def compare_per_frame(fast, reference, frames, *, warmup: int = 10, repeats: int
     pass is short (the frames once), and within it the implementation runs as
     it would in a controller, with its own tables in the caches (interleaving
     frame by frame would make each call pay for the other's cache evictions).
+    So each pass opens with one call on the last frame that is timed apart
+    (``cold_s``): after the other implementation's pass the caches hold its
+    data, not this one's, and on a small frame that first call can take
+    twice as long as the rest, a cost a controller running one
+    implementation does not pay every few frames.
 
     Returns
     -------
@@ -156,15 +168,19 @@ def compare_per_frame(fast, reference, frames, *, warmup: int = 10, repeats: int
         fast(frames[i % len(frames)])
         reference(frames[i % len(frames)])
     clock = time.perf_counter
-    t_fast, t_ref = [], []
+    fns = (fast, reference)
+    calls, opening = ([], []), ([], [])      # per implementation: the pass's calls, the calls opening a pass
     for r in range(repeats):
-        pair = ((fast, t_fast), (reference, t_ref))
-        for fn, out in (pair if r % 2 == 0 else pair[::-1]):
+        for k in ((0, 1) if r % 2 == 0 else (1, 0)):
+            fn = fns[k]
+            t0 = clock()
+            fn(frames[-1])
+            opening[k].append(clock() - t0)
             for frame in frames:
                 t0 = clock()
                 fn(frame)
-                out.append(clock() - t0)
-    return FrameTiming.from_samples(t_fast, per_pass=len(frames)), FrameTiming.from_samples(t_ref, per_pass=len(frames))
+                calls[k].append(clock() - t0)
+    return tuple(FrameTiming.from_samples(calls[k], per_pass=len(frames), cold=opening[k]) for k in (0, 1))
 
 
 def machine_description() -> dict:
@@ -513,6 +529,8 @@ def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VAR
         tint's estimate every few frames too), ``fast_q25_us`` and
         ``fast_q75_us`` (quartiles of single calls), ``fast_mean_us`` (with the
         automatic tint it includes the table builds when the tint moves),
+        ``fast_cold_us`` (the median of the calls that open a pass, right
+        after the reference's pass, timed apart: :func:`compare_per_frame`),
         ``speedup`` (reference / fast, measured in the same run, alternating passes),
         ``tints`` (distinct tints the fast path used while timed), ``exact``
         (:func:`exact_on`) and ``n``.
@@ -530,7 +548,7 @@ def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VAR
             rows.append(dict(tint=tint, algorithm=variant[0], variant=variant[1], engine=pair.fast.engine,
                              fast_us=t_fast.pass_median_s * 1e6,
                              fast_q25_us=t_fast.q25_s * 1e6, fast_q75_us=t_fast.q75_s * 1e6,
-                             fast_mean_us=t_fast.mean_s * 1e6,
+                             fast_mean_us=t_fast.mean_s * 1e6, fast_cold_us=t_fast.cold_s * 1e6,
                              reference_us=t_ref.pass_median_s * 1e6,
                              speedup=t_ref.pass_median_s / t_fast.pass_median_s,
                              tints=pair.n_tints, exact=pair.exact, n=t_fast.n))
