@@ -226,6 +226,21 @@ class FastPath:
             return Measurement(offset, conf)
         return self._score(self.analysed(rgb))
 
+    def measure_with(self, rgb, follower) -> Measurement:
+        """Offset and confidence of one frame read with ``follower`` (a :class:`~rowlib.pattern.VolumeFollower`
+        of the algorithm), equal to ``follower.measure(mask)``; the follower is updated."""
+        if self._fused:
+            n_on = self._kernel(self._windows(rgb))
+            scores = self._n_bits - self._kernel_xor
+        else:
+            rows = self.analysed(rgb)
+            n_on = np.count_nonzero(rows)
+            self._pack(rows)
+            scores = self._scores_packed()
+        if n_on == 0 or n_on == self._n_bits:
+            return NO_PATTERN
+        return follower.from_scores(scores)
+
     def scores(self, rgb) -> np.ndarray:
         """XNOR scores of every template (pattern method), equal to ``algorithm.scores_reference(mask)``.
 

@@ -24,6 +24,7 @@ from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement
 from .multiband import MultiBandHistogram
+from .pattern import VolumeFollower
 from .pattern import PatternMatcher
 from .segmentation import DEFAULT_RADIUS_AB, segment_lab, target_tint
 from .single_histogram import SingleHistogram
@@ -87,7 +88,9 @@ class Guidance:
         For a given tint every engine gives the same measurement, bit for bit.
     **options
         Passed to the algorithm (e.g. ``median``, ``dilate``, ``bands``;
-        ``plant_size="auto"`` for templates that follow the plants' size).
+        ``plant_size="auto"`` for templates that follow the plants' size:
+        :meth:`measure` then follows the volume over the frames with a
+        :class:`~rowlib.pattern.VolumeFollower`, and :meth:`reset` forgets it).
 
     Attributes
     ----------
@@ -174,25 +177,30 @@ class Guidance:
             self.algorithm = self.reference.algorithm
             numba = self.engine == "numba"
             self._fast = FastPath(self.algorithm, method, radius_ab=radius_ab, numba=numba)
+            self._volume = self._volume_follower()     # its own state: the reference has another
             if target_ab is None:
                 self._follower = TintFollower(camera.size, radius_ab, numba=numba)
             else:
                 self._follower = None
                 self._fast.set_tint(self.tint_ab)
             return
-        self.reference, self._fast, self._follower = self, None, None
+        self.reference, self._fast, self._follower, self._volume = self, None, None, None
         if method == "pattern":
             if undistort:
                 raise ValueError("undistort=True is for the histogram methods; the pattern method's "
                                  "templates already include the lens distortion")
             self.algorithm = PatternMatcher(camera, crop, lines=lines, **options)
+            self._volume = self._volume_follower()
         elif method == "single":
             self.algorithm = SingleHistogram(camera, crop, undistort=undistort, **options)
         else:
             self.algorithm = MultiBandHistogram(camera, crop, undistort=undistort, **options)
 
     def reset(self):
-        """Forget the frames seen: the automatic tint starts anew on the next frame."""
+        """Forget the frames seen: the automatic tint (and the plant volume of ``plant_size="auto"``)
+        start anew on the next frame."""
+        if self._volume is not None:
+            self._volume.reset()
         if self._follower is not None:
             self._follower.reset()
             self.tint_ab = None
@@ -225,8 +233,9 @@ class Guidance:
         if self._tint(rgb) is None:
             return NO_PATTERN
         if self._fast is None:
-            return self.algorithm.measure(segment_lab(rgb, target_ab=self.tint_ab, radius_ab=self.radius_ab))
-        return self._fast.measure(rgb)
+            mask = segment_lab(rgb, target_ab=self.tint_ab, radius_ab=self.radius_ab)
+            return self.algorithm.measure(mask) if self._volume is None else self._volume.measure(mask)
+        return self._fast.measure(rgb) if self._volume is None else self._fast.measure_with(rgb, self._volume)
 
     def analysed(self, rgb) -> np.ndarray:
         """The analysed rows of the pattern method: ``algorithm.analysed(segment(rgb))``.
@@ -255,6 +264,12 @@ class Guidance:
         return self._fast.scores(rgb)
 
     # ------------------------------------------------------------------ internals
+    def _volume_follower(self):
+        """The plant volume followed over the frames, for the pattern method with ``plant_size="auto"``."""
+        if self.method == "pattern" and self.algorithm.plant_size == "auto":
+            return VolumeFollower(self.algorithm)
+        return None
+
     def _tinted(self, rgb, caller: str):
         """Check ``rgb`` and follow the tint on it; raise if no tint is known yet (for ``caller``)."""
         self._check(rgb)

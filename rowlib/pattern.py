@@ -21,7 +21,10 @@ each of :data:`SIZE_FACTORS`, and each frame is read with the volume whose
 best template agrees with the most pixels. Since the XNOR score of a template
 counts its pixels that are plant plus the others that are soil, the volume
 that scores best is the one that holds the pixels more often plant than soil:
-the plants' own size, estimated from the frame and nothing else.
+the plants' own size, estimated from the frame and nothing else. Over a
+sequence of frames :class:`VolumeFollower` follows that volume (an
+exponential mean of each volume's best score) instead of choosing it anew on
+every frame, as :class:`~rowlib.guidance.Guidance` measures.
 
 To save work the analysis can be limited to ``lines`` equally spaced image
 rows; the mask is then median filtered and dilated only around those rows
@@ -44,7 +47,8 @@ from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement, check_algorithm_mask
 
-__all__ = ["PatternMatcher", "template_offsets", "PROFILES", "PLANT_SIZES", "SIZE_FACTORS"]
+__all__ = ["PatternMatcher", "VolumeFollower", "template_offsets", "PROFILES", "PLANT_SIZES", "SIZE_FACTORS",
+           "VOLUME_SMOOTHING"]
 
 #: Cross-sections of the plant volume around a sowing line.
 PROFILES = ("ellipse", "box", "diamond")
@@ -53,6 +57,9 @@ PLANT_SIZES = ("nominal", "auto")
 #: Factors on the nominal plant volume (height and width) of ``plant_size="auto"``:
 #: 0.4 to 1.6 in steps of 15 %, around the crop's nominal size.
 SIZE_FACTORS = tuple(round(0.4 * 1.15 ** k, 3) for k in range(11))
+#: Weight of a frame in :class:`VolumeFollower`'s mean of each volume's best score: half-life
+#: ln 2 / -ln(1 - 1/8) = 5.2 frames, the tint's (:data:`rowlib._tint.SMOOTHING`).
+VOLUME_SMOOTHING = 1 / 8
 #: Heights sampled along each ray through the plant layer when building templates.
 _N_HEIGHTS = 16
 
@@ -299,6 +306,10 @@ class PatternMatcher:
             return NO_PATTERN
         return self._from_scores(self._packed_scores(rows))
 
+    def bank_scores(self, scores) -> np.ndarray:
+        """The best score of each plant volume of :attr:`size_factors`: (n_banks,) float64."""
+        return np.asarray(scores).reshape(len(self.size_factors), -1).max(axis=1).astype(np.float64)
+
     def best_bank(self, scores) -> int:
         """Index in :attr:`size_factors` of the plant volume whose best template scores highest."""
         scores = np.asarray(scores)
@@ -306,13 +317,13 @@ class PatternMatcher:
             return 0
         return int(np.argmax(scores.reshape(len(self.size_factors), -1).max(axis=1)))
 
-    def _from_scores(self, scores) -> Measurement:
+    def _from_scores(self, scores, bank=None) -> Measurement:
         # rowlib._kernels._offset_confidence repeats these float64 operations, in this order, for the
         # numba fast path: a change here must be made there too (the fast-path tests compare the two)
         scores = np.asarray(scores)
         if len(self.size_factors) > 1:
             n = self.offsets_m.size
-            b = self.best_bank(scores)
+            b = self.best_bank(scores) if bank is None else bank       # bank: VolumeFollower's choice
             scores = scores[b * n:(b + 1) * n]
         # Python floats from here on: the same IEEE arithmetic as numpy's float64, less overhead
         k = int(np.argmax(scores))
@@ -327,3 +338,68 @@ class PatternMatcher:
                 offset += 0.5 * (a - c) / den * (offsets[k + 1] - offsets[k])
         conf = (hi - lo) / (hi + lo) if hi + lo > 0 else 0.0  # Eq. (2)
         return Measurement(offset, conf)
+
+
+class VolumeFollower:
+    """``plant_size="auto"`` over a sequence of frames: the plant volume followed (beyond the paper).
+
+    The plants' size changes over days, while the volume that scores best on
+    one frame jumps with the weeds and the gaps in it, and a frame read with
+    too wide a volume can land on the wrong phase. The follower keeps an
+    exponential mean of each volume's best score (weight ``smoothing`` for
+    the new frame; the first frame is taken as it is) and reads each frame
+    with the volume whose mean is highest: the volume is estimated from the
+    frames seen so far, nothing else. ``smoothing=1`` is the per-frame choice
+    of :meth:`PatternMatcher.measure`. :class:`~rowlib.guidance.Guidance`
+    uses one with ``plant_size="auto"``.
+
+    Parameters
+    ----------
+    matcher : PatternMatcher
+        With ``plant_size="auto"``; it is not changed (the state is here).
+    smoothing : float
+        In (0, 1]; :data:`VOLUME_SMOOTHING` by default.
+
+    Examples
+    --------
+    >>> pm = PatternMatcher(Camera.paper(), Crop.maize(), lines=20, plant_size="auto")
+    >>> follower = VolumeFollower(pm)
+    >>> follower.size_factor is None            # no frame yet
+    True
+    """
+
+    def __init__(self, matcher: PatternMatcher, smoothing: float = VOLUME_SMOOTHING):
+        if not isinstance(matcher, PatternMatcher) or matcher.plant_size != "auto":
+            raise ValueError("matcher must be a PatternMatcher with plant_size='auto', got "
+                             f"{getattr(matcher, 'plant_size', type(matcher).__name__)!r}")
+        if isinstance(smoothing, bool) or not isinstance(smoothing, (int, float)) or not 0 < smoothing <= 1:
+            raise ValueError(f"smoothing must be a number in (0, 1], got smoothing={smoothing!r}")
+        self.matcher, self.smoothing = matcher, float(smoothing)
+        self._mean = None
+
+    def reset(self):
+        """Forget the frames seen: the next frame's volume is taken as it is."""
+        self._mean = None
+
+    @property
+    def size_factor(self):
+        """The factor of :attr:`PatternMatcher.size_factors` in use (None before any frame)."""
+        return None if self._mean is None else self.matcher.size_factors[int(np.argmax(self._mean))]
+
+    def measure(self, mask) -> Measurement:
+        """Offset and confidence of one mask, as :meth:`PatternMatcher.measure` with the followed volume.
+
+        A mask without a pattern (no plant, or only plant) gives
+        :data:`~rowlib.measurement.NO_PATTERN` and leaves the mean as it is.
+        """
+        rows = self.matcher.analysed(mask)
+        n_on = np.count_nonzero(rows)
+        if n_on == 0 or n_on == rows.size:
+            return NO_PATTERN
+        return self.from_scores(self.matcher._packed_scores(rows))
+
+    def from_scores(self, scores) -> Measurement:
+        """Update the mean with one frame's scores (all banks) and read them with the volume it names."""
+        best = self.matcher.bank_scores(scores)
+        self._mean = best if self._mean is None else (1 - self.smoothing) * self._mean + self.smoothing * best
+        return self.matcher._from_scores(scores, bank=int(np.argmax(self._mean)))

@@ -7,7 +7,7 @@ from rowlib.twin import FieldTwin
 from rowlib.guidance import METHODS, Guidance
 from rowlib.measurement import NO_PATTERN, Measurement
 from rowlib.multiband import MultiBandHistogram
-from rowlib.pattern import PatternMatcher
+from rowlib.pattern import PatternMatcher, VolumeFollower
 from rowlib.single_histogram import SingleHistogram
 
 
@@ -161,3 +161,19 @@ def test_options_rebuild_the_same_configuration(cam, soy):
     again = Guidance(cam, soy, method=g.method, **g.options)
     assert again.algorithm.undistort and again.algorithm.bands == 5
     assert Guidance(cam, soy, lines=10, median=3).options == dict(lines=10, median=3)
+
+
+@pytest.mark.parametrize("engine", ["auto", "numpy", "reference"])
+def test_automatic_plant_size_follows_the_volume_over_the_frames_and_reset_forgets_it(cam, soy, frames, tint, engine):
+    # Guidance measures plant_size="auto" as a VolumeFollower over the frames it is given, engine by engine
+    g = Guidance(cam, soy, target_ab=tint, plant_size="auto", engine=engine)
+    follower = VolumeFollower(PatternMatcher(cam, soy, lines=20, plant_size="auto"))
+    sequence = [frames[k].rgb for k in sorted(frames)] * 2
+    got = [g.measure(rgb) for rgb in sequence]
+    assert got == [follower.measure(segment_lab(rgb, target_ab=tint)) for rgb in sequence]
+    # ... which is not the per-frame choice on these frames (so the check above can fail)
+    assert got != [g.algorithm.measure(segment_lab(rgb, target_ab=tint)) for rgb in sequence]
+    g.reset()
+    follower.reset()
+    assert [g.measure(rgb) for rgb in sequence[::-1]] == [follower.measure(segment_lab(rgb, target_ab=tint))
+                                                          for rgb in sequence[::-1]]

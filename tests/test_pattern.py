@@ -5,7 +5,7 @@ from rowlib import Camera, Crop
 
 from rowlib.twin import FieldTwin
 from rowlib.measurement import NO_PATTERN
-from rowlib.pattern import PatternMatcher, template_offsets
+from rowlib.pattern import PatternMatcher, VolumeFollower, template_offsets
 
 from helpers import ground_rows
 
@@ -272,6 +272,45 @@ def test_auto_reads_rows_narrower_or_wider_than_nominal_with_their_own_width(ide
     true = PatternMatcher(ideal, soy, plant_height_m=0.0, plant_width_m=true_factor * soy.plant_width_m)
     assert auto.measure(mask) == true.measure(mask)
     assert auto.measure(mask).offset_m == pytest.approx(0.05, abs=0.003)
+
+
+def test_the_volume_follower_keeps_the_volume_through_a_frame_that_prefers_another(ideal, soy):
+    # rows 0.5 times the nominal width for five frames, then one frame of rows 1.2 times as wide:
+    # the per-frame choice jumps to 1.2, the follower stays with 0.5 until the mean moves
+    factors = (0.5, 0.8, 1.0, 1.2)
+    auto = PatternMatcher(ideal, soy, plant_height_m=0.0, plant_size="auto", size_factors=factors)
+    narrow, wide = (ground_rows(ideal, soy.row_spacing_m, 0.05, distorted=False, half_width_m=f * soy.plant_width_m / 2)
+                    for f in (0.5, 1.2))
+    follower = VolumeFollower(auto)
+    assert follower.size_factor is None
+    for _ in range(5):
+        assert follower.measure(narrow) == auto.measure(narrow)
+    assert follower.size_factor == 0.5
+    assert auto.size_factors[auto.best_bank(auto.scores(wide))] == 1.2
+    half = PatternMatcher(ideal, soy, plant_height_m=0.0, plant_width_m=0.5 * soy.plant_width_m)
+    assert follower.measure(wide) == half.measure(wide) != auto.measure(wide)
+    assert follower.size_factor == 0.5
+    for _ in range(20):
+        follower.measure(wide)
+    assert follower.size_factor == 1.2                      # the mean has moved
+    follower.reset()
+    assert follower.size_factor is None
+    assert follower.measure(np.zeros_like(narrow)) is NO_PATTERN and follower.size_factor is None
+    # smoothing=1 is the per-frame choice
+    per_frame = VolumeFollower(auto, smoothing=1.0)
+    for mask in (narrow, wide, narrow):
+        assert per_frame.measure(mask) == auto.measure(mask)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(smoothing=0.0), "smoothing"), (dict(smoothing=1.5), "smoothing"), (dict(smoothing=True), "smoothing"),
+])
+def test_volume_follower_rejects_bad_smoothing(cam, soy, kwargs, match):
+    auto = PatternMatcher(cam, soy, lines=10, plant_size="auto", size_factors=(0.5, 1.0))
+    with pytest.raises(ValueError, match=match):
+        VolumeFollower(auto, **kwargs)
+    with pytest.raises(ValueError, match="plant_size='auto'"):
+        VolumeFollower(PatternMatcher(cam, soy, lines=10))
 
 
 @pytest.mark.parametrize("kwargs, name", [

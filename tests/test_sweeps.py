@@ -333,3 +333,17 @@ def test_twin_plant_scale_scales_the_twins_plants_and_not_the_methods():
         dataclasses.replace(base, twin_plant_scale=-1.0)
     with pytest.raises(ValueError, match="twin_plant_scale"):
         dataclasses.replace(base, twin_plant_scale=3.0)     # plants wider than the rows are apart
+
+
+def test_each_task_follows_the_plant_volume_from_its_own_first_frame():
+    # plant_size="auto" is measured as Guidance measures it, a VolumeFollower over the task's frames;
+    # a task must not inherit the volume of the task run before it in the same process (the cache
+    # and the worker pool run tasks in any order)
+    # (without the reset, the frames of offset 0.0 move the volume that offset 0.15 is then read with)
+    sweep = Sweep("soybean", "weed_5", (0.0, 0.15), per_offset=4,
+                  variants=(Variant("Pattern", "20 Lines").with_options(plant_size="auto"),))
+    first = ex.run_task(sweep, 0.15)
+    ex.run_task(sweep, 0.0)
+    pd.testing.assert_frame_equal(ex.run_task(sweep, 0.15), first)
+    _, _, [(_, follower)] = ex._setup(sweep)
+    assert follower.size_factor is not None             # it followed the frames

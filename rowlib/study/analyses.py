@@ -242,7 +242,9 @@ def plant_size_robustness(crop: str, *, scales=(0.6, 0.8, 1.0, 1.2, 1.4), condit
     templates: the crop's nominal volume (what the paper's method knows), the
     true volume (scaled with the plants: the best a user can know), and
     ``plant_size="auto"`` (:class:`~rowlib.pattern.PatternMatcher`: the volume
-    estimated from each frame).
+    estimated from the frames, followed over each displacement's frames by a
+    :class:`~rowlib.pattern.VolumeFollower`, as :class:`~rowlib.guidance.Guidance`
+    measures).
 
     Returns
     -------

@@ -219,6 +219,9 @@ def _setup(sweep: Sweep):
 def run_task(sweep: Sweep, offset_m: float) -> pd.DataFrame:
     """Render and measure the frames of one displacement (no cache)."""
     twin, tint, algorithms = _setup(sweep)
+    for _, algorithm in algorithms:
+        if hasattr(algorithm, "reset"):       # a VolumeFollower: each task is its own sequence of frames
+            algorithm.reset()
     rows = []
     for index in range(sweep.per_offset):
         frame = twin.render(offset_m, index=index)

@@ -14,7 +14,7 @@ import dataclasses
 from ..camera import Camera
 from ..crop import Crop
 from ..multiband import MultiBandHistogram
-from ..pattern import PatternMatcher
+from ..pattern import PatternMatcher, VolumeFollower
 from ..single_histogram import SingleHistogram
 
 __all__ = ["TABLE", "VARIANTS", "ORDER", "GUIDANCE", "KEYS", "Variant", "make_algorithm"]
@@ -83,6 +83,9 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop):
     (height and width, section 2.3.3: "the volume occupied around the sowing
     line ... using a perspective representation"), scaled by the variant's
     ``plant_height_factor`` and ``plant_width_factor`` when it has them.
+    With ``plant_size="auto"`` it is a :class:`~rowlib.pattern.VolumeFollower`
+    of the matcher, as :class:`~rowlib.guidance.Guidance` measures: its
+    ``reset()`` starts a new sequence of frames.
     """
     opts = dict(variant.options)
     row = (variant.algorithm, variant.variant)
@@ -101,4 +104,8 @@ def make_algorithm(variant: Variant, camera: Camera, crop: Crop):
             factor = opts.pop(f"plant_{name}_factor", None)
             if factor is not None:
                 opts[f"plant_{name}_m"] = sizes[name] * float(factor)
-    return _CLASSES[method](camera, crop, **kwargs, **opts)
+    algorithm = _CLASSES[method](camera, crop, **kwargs, **opts)
+    if method == "pattern" and algorithm.plant_size == "auto":
+        # the volume followed over a task's frames, as Guidance follows it (run_task resets it per task)
+        return VolumeFollower(algorithm)
+    return algorithm
