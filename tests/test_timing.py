@@ -35,20 +35,21 @@ def test_compare_per_frame_alternates_passes():
     assert tf.n == tr.n == 4
 
 
-def test_the_call_opening_a_pass_is_timed_apart():
-    # a per-frame function whose first call after the other implementation's pass is slow
-    state = {"last": None}
+def test_the_call_opening_a_pass_is_timed_apart(monkeypatch):
+    # a simulated clock: every call costs 1 ms, and 20 ms more right after the other implementation ran
+    state = {"now": 0.0, "last": None}
+    monkeypatch.setattr(time, "perf_counter", lambda: state["now"])
 
     def make(name, cold_s):
         def fn(frame):
-            if state["last"] != name:
-                time.sleep(cold_s)
+            state["now"] += 0.001 + (cold_s if state["last"] != name else 0.0)
             state["last"] = name
         return fn
 
     tf, tr = compare_per_frame(make("fast", 0.02), make("ref", 0.0), ["a", "b", "c"], warmup=0, repeats=4)
-    assert tf.cold_s >= 0.02 > tf.pass_median_s and tf.q95_s < 0.02
-    assert tr.cold_s < 0.02
+    assert tf.cold_s == pytest.approx(0.021) and tr.cold_s == pytest.approx(0.001)
+    # the slow call is not in the pass: every timed call took 1 ms
+    assert tf.pass_median_s == pytest.approx(0.001) and tf.q95_s == pytest.approx(0.001) and tf.n == 12
     assert np.isnan(time_per_frame(len, ["x"], warmup=0, repeats=1).cold_s)
 
 
