@@ -229,17 +229,12 @@ class FastPath:
     def measure_with(self, rgb, follower) -> Measurement:
         """Offset and confidence of one frame read with ``follower`` (a :class:`~rowlib.pattern.VolumeFollower`
         of the algorithm), equal to ``follower.measure(mask)``; the follower is updated."""
-        if self._fused:
-            n_on = self._kernel(self._windows(rgb))
-            scores = self._n_bits - self._kernel_xor
-        else:
-            rows = self.analysed(rgb)
-            n_on = np.count_nonzero(rows)
-            self._pack(rows)
-            scores = self._scores_packed()
+        if not self._fused:
+            return self._score(self.analysed(rgb), follower.from_scores)
+        n_on = self._kernel(self._windows(rgb))
         if n_on == 0 or n_on == self._n_bits:
             return NO_PATTERN
-        return follower.from_scores(scores)
+        return follower.from_scores(self._n_bits - self._kernel_xor)
 
     def scores(self, rgb) -> np.ndarray:
         """XNOR scores of every template (pattern method), equal to ``algorithm.scores_reference(mask)``.
@@ -312,9 +307,10 @@ class FastPath:
         np.bitwise_count(self._xor, out=self._count)
         return self._n_bits - self._count.sum(axis=1, dtype=np.int64)
 
-    def _score(self, rows) -> Measurement:
+    def _score(self, rows, from_scores=None) -> Measurement:
+        """NO_PATTERN for empty or full rows, else ``from_scores`` (the matcher's by default) of their scores."""
         n_on = np.count_nonzero(rows)
         if n_on == 0 or n_on == self._n_bits:
             return NO_PATTERN
         self._pack(rows)
-        return self.algorithm._from_scores(self._scores_packed())
+        return (from_scores or self.algorithm._from_scores)(self._scores_packed())

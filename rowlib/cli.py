@@ -318,7 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="image rows the pattern method analyses (default 20, as the paper)")
     p.add_argument("--plant-size", type=_plant_size, default="nominal", metavar="nominal|auto|HEIGHTxWIDTH",
                    help="the pattern templates' plant volume: the crop's (nominal, the default), estimated from "
-                        "the frames and followed over each input (auto), or a height and width in metres (e.g. 0.5x0.4)")
+                        "the frames and followed over each input (auto), or a height and width in metres "
+                        "(e.g. 0.5x0.4)")
     p.add_argument("--min-confidence", type=_fraction, metavar="X",
                    help="accept a frame when confidence >= X (default: per method, see below)")
     p.add_argument("--tint", type=_tint, metavar="A,B",

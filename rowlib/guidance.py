@@ -24,8 +24,7 @@ from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement
 from .multiband import MultiBandHistogram
-from .pattern import VolumeFollower
-from .pattern import PatternMatcher
+from .pattern import PatternMatcher, VolumeFollower
 from .segmentation import DEFAULT_RADIUS_AB, segment_lab, target_tint
 from .single_histogram import SingleHistogram
 

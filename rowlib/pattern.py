@@ -300,11 +300,14 @@ class PatternMatcher:
         Measurement
             :data:`~rowlib.measurement.NO_PATTERN` on an empty or full mask.
         """
-        rows = self.analysed(mask)
+        return self._read(self.analysed(mask), self._from_scores)
+
+    def _read(self, rows, from_scores) -> Measurement:
+        """NO_PATTERN for empty or full analysed rows, else ``from_scores`` of their scores."""
         n_on = np.count_nonzero(rows)
         if n_on == 0 or n_on == rows.size:
             return NO_PATTERN
-        return self._from_scores(self._packed_scores(rows))
+        return from_scores(self._packed_scores(rows))
 
     def bank_scores(self, scores) -> np.ndarray:
         """The best score of each plant volume of :attr:`size_factors`: (n_banks,) float64."""
@@ -312,10 +315,9 @@ class PatternMatcher:
 
     def best_bank(self, scores) -> int:
         """Index in :attr:`size_factors` of the plant volume whose best template scores highest."""
-        scores = np.asarray(scores)
         if len(self.size_factors) == 1:
             return 0
-        return int(np.argmax(scores.reshape(len(self.size_factors), -1).max(axis=1)))
+        return int(np.argmax(self.bank_scores(scores)))
 
     def _from_scores(self, scores, bank=None) -> Measurement:
         # rowlib._kernels._offset_confidence repeats these float64 operations, in this order, for the
@@ -392,11 +394,7 @@ class VolumeFollower:
         A mask without a pattern (no plant, or only plant) gives
         :data:`~rowlib.measurement.NO_PATTERN` and leaves the mean as it is.
         """
-        rows = self.matcher.analysed(mask)
-        n_on = np.count_nonzero(rows)
-        if n_on == 0 or n_on == rows.size:
-            return NO_PATTERN
-        return self.from_scores(self.matcher._packed_scores(rows))
+        return self.matcher._read(self.matcher.analysed(mask), self.from_scores)
 
     def from_scores(self, scores) -> Measurement:
         """Update the mean with one frame's scores (all banks) and read them with the volume it names."""
