@@ -9,16 +9,19 @@ frames in the same run, and prints the time per frame (the median over passes
 of a pass's mean: work done every few frames, as the automatic tint's
 estimate, counts at its share), the spread of single calls, the mean, the
 call that opens each pass (``fast_cold_us``: right after the reference's pass,
-with the caches full of its data, timed apart from the pass) and the ratio,
-with the machine they ran on. Both with the automatic tint (the
-default: the reference takes every frame's tint anew, the fast path follows
-it) and with the twin's crop tint fixed. Then every fast engine installed
+with the caches full of its data, timed apart from the pass), the fast path's
+processor time per frame (``fast_cpu_us``: the wall-clock time leaves in the
+time the process waited for a core while another program ran, the processor
+time leaves it out) and the ratio, with the machine they ran on. Both with the
+automatic tint (the default: the reference takes every frame's tint anew, the
+fast path follows it) and with the twin's crop tint fixed. Then every fast engine installed
 (numba, numpy) is checked to give, on every frame, exactly the reference's
 measurement with the tint it used; a mismatch is an error (exit status 1).
-The timing targets are reported, never asserted. The machine is shared and
-noisy: run it twice, and compare ratios.
+The timing targets are reported, never asserted, on the wall-clock time; a
+target's line says when that time is well over the processor time (the machine
+was busy). The machine is shared and noisy: run it twice, and compare ratios.
 
-    python bench/bench.py            # full run (about two minutes)
+    python bench/bench.py            # full run (about a minute)
     python bench/bench.py --smoke    # CI: a few frames, to check that it runs and is exact
 """
 
@@ -42,6 +45,8 @@ TARGETS = {
     ("240x320", "fixed", "Pattern", "20 Lines"): (150.0, 15.0),
     ("240x320", "fixed", "Pattern", "All Lines"): (1500.0, None),
 }
+#: A target's line says the machine was busy when its wall-clock time exceeds the processor time by this share.
+WAIT_NOTE = 0.25
 
 
 def _size(text):
@@ -109,8 +114,12 @@ def main(argv=None) -> int:
             row = sel.iloc[0]
             ok = row.fast_us <= max_us and (min_ratio is None or row.speedup >= min_ratio)
             goal = f"<= {max_us:.0f} us" + (f", >= {min_ratio:.0f}x" if min_ratio else "")
+            # the verdict is on the wall-clock time; the processor time says whether the process waited for a core
+            waited = row.fast_us / row.fast_cpu_us - 1
+            busy = (f"; the wall-clock time is {waited:.0%} over it: the process waited for a core while another "
+                    "program ran, run again on a quiet machine") if waited > WAIT_NOTE else ""
             print(f"target {size} {tint} tint {algo} {variant}: {goal}: {'met' if ok else 'MISSED'} "
-                  f"({row.fast_us:.0f} us, {row.speedup:.1f}x)")
+                  f"({row.fast_us:.0f} us, {row.speedup:.1f}x; processor time {row.fast_cpu_us:.0f} us{busy})")
     if args.csv:
         atomic_write(args.csv, lambda p: table.to_csv(p, index=False))
     checks = []

@@ -53,6 +53,24 @@ def test_the_call_opening_a_pass_is_timed_apart(monkeypatch):
     assert np.isnan(time_per_frame(len, ["x"], warmup=0, repeats=1).cold_s)
 
 
+def test_the_processor_time_leaves_out_the_waits_for_a_core(monkeypatch):
+    # simulated clocks: each fast call runs 1 ms and, another program holding the core, waits 4 ms more
+    state = {"wall": 0.0, "cpu": 0.0}
+    monkeypatch.setattr(time, "perf_counter", lambda: state["wall"])
+    monkeypatch.setattr(time, "process_time", lambda: state["cpu"])
+
+    def make(run_s, wait_s):
+        def fn(frame):
+            state["cpu"] += run_s
+            state["wall"] += run_s + wait_s
+        return fn
+
+    tf, tr = compare_per_frame(make(0.001, 0.004), make(0.002, 0.0), ["a", "b", "c"], warmup=0, repeats=4)
+    assert tf.pass_median_s == pytest.approx(0.005) and tf.pass_cpu_s == pytest.approx(0.001)
+    assert tr.pass_median_s == pytest.approx(0.002) and tr.pass_cpu_s == pytest.approx(0.002)
+    assert np.isnan(time_per_frame(len, ["x"], warmup=0, repeats=1).pass_cpu_s)
+
+
 @pytest.mark.parametrize("kwargs, match", [(dict(warmup=-1), "warmup"), (dict(repeats=0), "repeats"),
                                            (dict(repeats=True), "repeats")])
 def test_timing_rejects_bad_arguments(kwargs, match):
@@ -119,7 +137,8 @@ def test_timing_table_shape_and_exactness(tint):
 def test_bench_table_columns():
     table = bench_table(size=(120, 160), variants=[("Pattern", "20 Lines")], n_frames=2, warmup=0, repeats=1)
     assert list(table.columns) == ["tint", "algorithm", "variant", "engine", "fast_us", "fast_q25_us",
-                                   "fast_q75_us", "fast_mean_us", "fast_cold_us", "reference_us", "speedup",
+                                   "fast_q75_us", "fast_mean_us", "fast_cold_us", "fast_cpu_us", "reference_us",
+                                   "speedup",
                                    "tints", "exact", "n"]
     assert list(table.tint) == ["fixed", "auto"]
     assert table.exact.all() and (table.speedup > 0).all() and (table.tints >= 1).all()

@@ -68,6 +68,10 @@ class FrameTiming(NamedTuple):
     ``cold_s`` is the median of the calls that open each pass of
     :func:`compare_per_frame`, timed apart from the pass: their caches still
     hold the other implementation's data (NaN for :func:`time_per_frame`).
+    ``pass_cpu_s`` is the median over the passes of the processor time the
+    process spent per frame in a pass (``time.process_time``, every thread of
+    the process): unlike the wall-clock times it leaves out the time the
+    process waited for a core while another program ran (NaN when not measured).
     """
 
     median_s: float
@@ -79,11 +83,13 @@ class FrameTiming(NamedTuple):
     mean_s: float = float("nan")
     pass_median_s: float = float("nan")
     cold_s: float = float("nan")
+    pass_cpu_s: float = float("nan")
 
     @classmethod
-    def from_samples(cls, samples, per_pass: int | None = None, cold=None) -> "FrameTiming":
+    def from_samples(cls, samples, per_pass: int | None = None, cold=None, cpu=None) -> "FrameTiming":
         """Statistics of single-call times; ``per_pass`` consecutive samples make one pass;
-        ``cold`` the times of the calls that opened the passes (:attr:`cold_s`)."""
+        ``cold`` the times of the calls that opened the passes (:attr:`cold_s`); ``cpu`` the
+        processor time per frame of each pass (:attr:`pass_cpu_s`)."""
         s = np.asarray(samples, dtype=float)
         q05, q25, q50, q75, q95 = np.quantile(s, [0.05, 0.25, 0.5, 0.75, 0.95])
         passes = float("nan")
@@ -93,8 +99,9 @@ class FrameTiming(NamedTuple):
                 raise ValueError(f"{s.size} samples do not make whole passes of per_pass={per_pass}")
             passes = float(np.median(s.reshape(-1, per_pass).mean(axis=1)))
         cold_s = float(np.median(cold)) if cold is not None and len(cold) else float("nan")
+        cpu_s = float(np.median(cpu)) if cpu is not None and len(cpu) else float("nan")
         return cls(float(q50), float(q25), float(q75), float(q05), float(q95), int(s.size), float(s.mean()), passes,
-                   cold_s)
+                   cold_s, cpu_s)
 
 
 def _check_timing_args(frames, warmup, repeats):
@@ -157,7 +164,8 @@ def compare_per_frame(fast, reference, frames, *, warmup: int = 10, repeats: int
     (``cold_s``): after the other implementation's pass the caches hold its
     data, not this one's, and on a small frame that first call can take
     twice as long as the rest, a cost a controller running one
-    implementation does not pay every few frames.
+    implementation does not pay every few frames. The processor time of
+    each pass is read too (:attr:`FrameTiming.pass_cpu_s`).
 
     Returns
     -------
@@ -167,20 +175,24 @@ def compare_per_frame(fast, reference, frames, *, warmup: int = 10, repeats: int
     for i in range(warmup):
         fast(frames[i % len(frames)])
         reference(frames[i % len(frames)])
-    clock = time.perf_counter
+    clock, cpu_clock = time.perf_counter, time.process_time
     fns = (fast, reference)
-    calls, opening = ([], []), ([], [])      # per implementation: the pass's calls, the calls opening a pass
+    # per implementation: the pass's calls, the calls opening a pass, the processor time per frame of a pass
+    calls, opening, cpu = ([], []), ([], []), ([], [])
     for r in range(repeats):
         for k in ((0, 1) if r % 2 == 0 else (1, 0)):
             fn = fns[k]
             t0 = clock()
             fn(frames[-1])
             opening[k].append(clock() - t0)
+            c0 = cpu_clock()
             for frame in frames:
                 t0 = clock()
                 fn(frame)
                 calls[k].append(clock() - t0)
-    return tuple(FrameTiming.from_samples(calls[k], per_pass=len(frames), cold=opening[k]) for k in (0, 1))
+            cpu[k].append((cpu_clock() - c0) / len(frames))
+    return tuple(FrameTiming.from_samples(calls[k], per_pass=len(frames), cold=opening[k], cpu=cpu[k])
+                 for k in (0, 1))
 
 
 def machine_description() -> dict:
@@ -531,6 +543,8 @@ def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VAR
         automatic tint it includes the table builds when the tint moves),
         ``fast_cold_us`` (the median of the calls that open a pass, right
         after the reference's pass, timed apart: :func:`compare_per_frame`),
+        ``fast_cpu_us`` (the processor time per frame, :class:`FrameTiming`
+        ``pass_cpu_s``: it leaves out the waits for a core on a busy machine),
         ``speedup`` (reference / fast, measured in the same run, alternating passes),
         ``tints`` (distinct tints the fast path used while timed), ``exact``
         (:func:`exact_on`) and ``n``.
@@ -549,7 +563,7 @@ def bench_table(*, size=(240, 320), crop: Crop | None = None, variants=BENCH_VAR
                              fast_us=t_fast.pass_median_s * 1e6,
                              fast_q25_us=t_fast.q25_s * 1e6, fast_q75_us=t_fast.q75_s * 1e6,
                              fast_mean_us=t_fast.mean_s * 1e6, fast_cold_us=t_fast.cold_s * 1e6,
-                             reference_us=t_ref.pass_median_s * 1e6,
+                             fast_cpu_us=t_fast.pass_cpu_s * 1e6, reference_us=t_ref.pass_median_s * 1e6,
                              speedup=t_ref.pass_median_s / t_fast.pass_median_s,
                              tints=pair.n_tints, exact=pair.exact, n=t_fast.n))
     return pd.DataFrame(rows)
