@@ -86,7 +86,10 @@ class Crop:
         array([0.   , 0.375, 0.125])
         """
         s = self.row_spacing_m
-        return np.abs(((np.asarray(X_m) - offset_m) / s) % 1.0 - 0.5) * s
+        y = (np.asarray(X_m) - offset_m) / s
+        # y - floor(y) is y % 1.0 bit for bit (both are the one rounding of the same exact value,
+        # and 0.0 where y is whole), and several times faster than the fmod behind %
+        return np.abs((y - np.floor(y)) - 0.5) * s
 
     @classmethod
     def by_name(cls, name: str) -> "Crop":

@@ -62,6 +62,8 @@ SIZE_FACTORS = tuple(round(0.4 * 1.15 ** k, 3) for k in range(11))
 VOLUME_SMOOTHING = 1 / 8
 #: Heights sampled along each ray through the plant layer when building templates.
 _N_HEIGHTS = 16
+#: Pixels per block of image rows when building templates (a few arrays of them fit in the cache).
+_BLOCK_PX = 32768
 
 
 def template_offsets(row_spacing_m: float, *, fine_step_m=0.01, fine_range_m=0.20, coarse_step_m=0.025):
@@ -179,7 +181,8 @@ class PatternMatcher:
             try:
                 factors = tuple(float(f) for f in factors)
             except (TypeError, ValueError):
-                raise ValueError(f"size_factors must be a sequence of numbers, got size_factors={size_factors!r}") from None
+                raise ValueError(f"size_factors must be a sequence of numbers, "
+                                 f"got size_factors={size_factors!r}") from None
             if not factors or not all(np.isfinite(f) and f > 0 for f in factors):
                 raise ValueError(f"size_factors must hold positive finite factors, got size_factors={size_factors!r}")
             too_wide = [f for f in factors if not self.plant_width_m * f < crop.row_spacing_m
@@ -217,13 +220,22 @@ class PatternMatcher:
                 out[i] = down & (self.crop.distance_to_rows_m(x_ground, off) <= w_m / 2)
             return out
         # Sample each ray's path through the plant layer 0 <= Z <= h: X grows
-        # linearly from the camera (X = 0 at Z = H) to the ground point.
+        # linearly from the camera (X = 0 at Z = H) to the ground point. A pixel
+        # belongs to the template when its path comes within the volume's
+        # half-width of a sowing line at some sampled height. The image rows go
+        # by blocks small enough to stay in the processor's cache.
         z = (np.arange(_N_HEIGHTS) + 0.5) / _N_HEIGHTS * h_m
         half = self._half_width(z, h_m, w_m)
-        x_path = x_ground[..., None] * (1.0 - z / cam.height_m)      # (rows, W, n_z)
-        for i, off in enumerate(self.offsets_m):
-            d = self.crop.distance_to_rows_m(x_path, off)
-            out[i] = down & (d <= half).any(axis=-1)
+        along = 1.0 - z / cam.height_m
+        n_rows, width = x_ground.shape
+        block = max(1, _BLOCK_PX // width)
+        for r0 in range(0, n_rows, block):
+            paths = [x_ground[r0:r0 + block] * a for a in along]      # X at each sampled height
+            for i, off in enumerate(self.offsets_m):
+                hit = out[i, r0:r0 + block]
+                for x_path, half_z in zip(paths, half):
+                    hit |= self.crop.distance_to_rows_m(x_path, off) <= half_z
+                hit &= down[r0:r0 + block]
         return out
 
     def _half_width(self, z, h_m, w_m):

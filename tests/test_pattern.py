@@ -5,6 +5,7 @@ from rowlib import Camera, Crop
 
 from rowlib.twin import FieldTwin
 from rowlib.measurement import NO_PATTERN
+from rowlib import pattern
 from rowlib.pattern import PatternMatcher, VolumeFollower, template_offsets
 
 from helpers import ground_rows
@@ -105,6 +106,40 @@ def test_flat_template_is_the_ground_band_of_the_plant_width(cam, soy, offset_m)
     assert not t[d > soy.plant_width_m / 2 + margin].any()
     # a standing plant volume reaches further out than its ground band
     assert PatternMatcher(cam, soy).templates[index_of(pm, offset_m)].sum() > t.sum()
+
+
+def test_distance_to_rows_is_the_modulo_formula_bit_for_bit(soy):
+    # Crop.distance_to_rows_m takes y - floor(y) for y % 1.0: the same doubles, whole multiples and -0.0 included
+    rng = np.random.default_rng(3)
+    X = np.concatenate([rng.normal(0, scale, 20000) for scale in (1e-3, 0.3, 3.0, 1e4)]
+                       + [np.arange(-40, 41) * soy.row_spacing_m / 4, [-0.0, 0.0, 1e-300, -1e-300]])
+    for offset_m in (0.0, 0.01, -0.2, 0.1234567):
+        y = (X - offset_m) / soy.row_spacing_m
+        expected = np.abs(y % 1.0 - 0.5) * soy.row_spacing_m
+        assert np.array_equal(soy.distance_to_rows_m(X, offset_m).view(np.int64), expected.view(np.int64))
+
+
+@pytest.mark.parametrize("profile", ["ellipse", "diamond"])
+def test_templates_built_by_blocks_equal_the_whole_image_at_once(profile, monkeypatch):
+    # the templates' definition in one go over every pixel and sampled height (the blocked build must equal it);
+    # blocks of 8 rows of 80 pixels, the last one shorter
+    monkeypatch.setattr(pattern, "_BLOCK_PX", 700)
+    cam, crop = Camera.paper().resized((60, 80)), Crop.maize()
+    pm = PatternMatcher(cam, crop, profile=profile, plant_size="auto", size_factors=(0.7, 1.3))
+    uu, vv = np.meshgrid(np.arange(cam.width, dtype=float), pm.rows.astype(float))
+    rays = cam.pixel_rays(uu, vv, distorted=True)
+    down = rays[..., 2] < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_ground = np.where(down, -cam.height_m * rays[..., 0] / rays[..., 2], np.nan)
+    expected = []
+    for f in pm.size_factors:
+        h_m, w_m = pm.plant_height_m * f, pm.plant_width_m * f
+        z = (np.arange(pattern._N_HEIGHTS) + 0.5) / pattern._N_HEIGHTS * h_m
+        half = pm._half_width(z, h_m, w_m)
+        x_path = x_ground[..., None] * (1.0 - z / cam.height_m)
+        for off in pm.offsets_m:
+            expected.append(down & (crop.distance_to_rows_m(x_path, off) <= half).any(axis=-1))
+    assert np.array_equal(pm.templates, np.array(expected))
 
 
 def test_templates_shrink_from_box_to_ellipse_to_diamond(cam, soy):
