@@ -7,18 +7,21 @@ of work that does not change between frames to construction:
 
 Segmentation by a table over every RGB colour
     :mod:`rowlib._colour_table` holds ``segment_lab``'s bit of every 8-bit
-    colour for a (tint, radii), so a pixel's mask bit is one look-up. Per frame
-    OpenCV widens the pixels to RGBA; read as a little-endian 32-bit word a
-    pixel is then ``r | g << 8 | b << 16 | 255 << 24``, which as a *signed*
-    word is its colour code minus 2**24: a negative index that counts back
-    from the end of the table, i.e. the code itself, with no masking pass.
+    colour for a (tint, radii), so a pixel's mask bit is one look-up of its
+    colour code ``r | g << 8 | b << 16``. The numba engine reads the code from
+    the frame's three bytes. For the numpy engine OpenCV widens the pixels to
+    RGBA; read as a little-endian 32-bit word a pixel is then ``r | g << 8 |
+    b << 16 | 255 << 24``, which as a *signed* word is its colour code minus
+    2**24: a negative index that counts back from the end of the table, i.e.
+    the code itself, with no masking pass.
 
 Pattern method (section 2.3.4): only what the analysed lines need
     With ``lines`` set, :meth:`PatternMatcher.analysed` looks, for each
     analysed row ``v``, at the mask rows ``v - p .. v + p`` (``p = median // 2 +
     dilate // 2``, replicated at the image border). Only those rows are
-    segmented, as one stack of windows (evenly spaced windows are a strided
-    view of the frame, which OpenCV reads directly). The median of a 0/1
+    segmented, as one stack of windows (the numba engine reads their rows from
+    the frame; for the numpy engine evenly spaced windows are a strided view of
+    the frame, which OpenCV reads directly). The median of a 0/1
     window is 1 exactly when at least half of it (``(k*k + 1) // 2`` of
     ``k*k``) is 1, so the k x k median is a window sum and a threshold: the
     vertical sums by numpy, one running update per row, the horizontal ones by
@@ -40,17 +43,19 @@ Histogram methods (sections 2.3.1, 2.3.2): the reference's calls
     mask then goes to the reference algorithm object (whose undistortion maps
     and homography are already computed once, at construction).
 
-Two engines do the per-frame work after OpenCV has widened the pixels to RGBA:
+Two engines do the per-frame work:
 
 ``numba``
-    :mod:`rowlib._kernels`: one compiled call per frame does the table
-    look-up (the table as bits, 2 MB), the median, the dilation, the packing,
-    the XOR popcount and, for :meth:`FastPath.measure`, the offset and
-    confidence of the scores. The numpy passes below each touch the whole window
-    stack, and on a small frame those passes and the cost of each call set the
-    time, not the arithmetic.
+    :mod:`rowlib._kernels`: one compiled call per frame reads the analysed
+    rows' windows from the frame and does the table look-up (the table as
+    bits, 2 MB), the median, the dilation, the packing, the XOR popcount and,
+    for :meth:`FastPath.measure`, the offset and confidence of the scores, on
+    one thread. The numpy passes below each touch the whole window stack, and
+    on a small frame those passes and the cost of each call set the time, not
+    the arithmetic.
 ``numpy``
-    numpy and OpenCV calls only, as described above (the table as bools, 16 MB).
+    numpy and OpenCV calls only, as described above, after OpenCV has widened
+    the pixels to RGBA (the table as bools, 16 MB).
 
 Both give the reference's bits; the tests check both engines. The tint comes
 from :class:`~rowlib.guidance.Guidance` (fixed, or per frame from
@@ -96,11 +101,11 @@ class FastPath:
         self.lut = self._bits = None
         self._fused = False          # numba engine, pattern method: the fused kernel (see _setup_pattern)
         h, w = algorithm.camera.size
-        self._rgba = np.empty((h, w, 4), np.uint8)
-        self._index = self._rgba.view(INDEX)[..., 0]           # (H, W): colour code - 2**24
-        self._words = self._rgba.view(np.uint32).reshape(-1)    # the same pixels as RGBA words
         if numba:                                               # compile (or load) the kernel now
-            _kernels.segment_words(self._words[:1], np.zeros(1 << 21, np.uint8), np.empty(1, np.uint8))
+            _kernels.segment_rgb(np.zeros((1, 1, 3), np.uint8), np.zeros(1 << 21, np.uint8), np.empty(1, np.uint8))
+        else:
+            self._rgba = np.empty((h, w, 4), np.uint8)
+            self._index = self._rgba.view(INDEX)[..., 0]       # (H, W): colour code - 2**24
         if method == "pattern":
             self._setup_pattern()
 
@@ -138,15 +143,18 @@ class FastPath:
         step = int(rows[1] - rows[0]) if n_rows > 1 else 1
         uniform = (rows[0] - p >= 0 and rows[-1] + p <= h - 1 and step >= 1
                    and np.array_equal(rows, rows[0] + step * np.arange(n_rows)))
-        # Evenly spaced windows inside the frame are one strided view of it, (n_rows, n_win * W, 3)
-        # pixels, that OpenCV widens to RGBA directly; otherwise the window rows are gathered first.
-        self._rgb_view = ((rows[0] - p) * w * 3, (step * w * 3, 3, 1)) if uniform else None
-        self._gathered = np.empty((n_rows * n_win, w, 3), np.uint8)
-        self._win_rgba = np.empty((n_rows, n_win * w, 4), np.uint8)
-        # alpha is 255, so each pixel read as a little-endian int32 is its colour code minus 2**24:
-        # a negative index that counts from the end of the table, i.e. the code itself
-        self._win_index = self._win_rgba.view(INDEX)[..., 0]
-        self._seg = np.empty((n_rows, n_win, w), np.bool_)
+        self._fused = self.numba and not self._filter_full
+        if not self.numba:
+            # numpy engine: evenly spaced windows inside the frame are one strided view of it, (n_rows,
+            # n_win * W, 3) pixels, that OpenCV widens to RGBA directly; otherwise the window rows are
+            # gathered first
+            self._rgb_view = ((rows[0] - p) * w * 3, (step * w * 3, 3, 1)) if uniform else None
+            self._gathered = np.empty((n_rows * n_win, w, 3), np.uint8)
+            self._win_rgba = np.empty((n_rows, n_win * w, 4), np.uint8)
+            # alpha is 255, so each pixel read as a little-endian int32 is its colour code minus 2**24:
+            # a negative index that counts from the end of the table, i.e. the code itself
+            self._win_index = self._win_rgba.view(INDEX)[..., 0]
+            self._seg = np.empty((n_rows, n_win, w), np.bool_)
         # the window sums of a 0/1 median fit in uint8 up to a 15 x 15 median
         sum_dtype = np.uint8 if pm.median ** 2 <= 255 else np.uint16
         n_med = self._med_hi - self._med_lo + 1
@@ -164,33 +172,30 @@ class FastPath:
         self._mask64 = self._mask_bytes.view(np.uint64)
         self._xor = np.empty_like(self._templates64)
         self._count = np.empty(self._templates64.shape, np.uint8)
-        self._fused = self.numba and not self._filter_full
         if self._fused:
             # numba engine: the kernel's parameters and outputs (it scores the same packed templates)
             self._kernel_k = max(pm.median, 1)             # 1: no median
             self._kernel_d = dk                            # 1: no dilation
             self._kernel_rows = np.empty((n_rows, w), np.uint8)
             self._kernel_xor = np.empty(n_off, np.int64)
-            self._win_words = self._win_rgba.view(np.uint32).reshape(n_rows, n_win, w)
             # ... and the matcher's offsets, for the offset and confidence in the same call (measure)
             self._kernel_offsets = np.ascontiguousarray(pm.offsets_m, np.float64)
             self._kernel_uniform = np.ascontiguousarray(pm._uniform, np.bool_)
             self._kernel_banks = len(pm.size_factors)
-            zeros = np.zeros(1 << 21, np.uint8)                                    # compile or load now
-            _kernels.window_scores(self._win_words, zeros, self._kernel_k, self._kernel_d,
+            frame, zeros = np.zeros((h, w, 3), np.uint8), np.zeros(1 << 21, np.uint8)   # compile or load now
+            _kernels.window_scores(frame, self._window_rows, zeros, self._kernel_k, self._kernel_d,
                                    self._templates64, self._kernel_rows, self._kernel_xor)
-            _kernels.window_measure(self._win_words, zeros, self._kernel_k, self._kernel_d, self._templates64,
-                                    self._kernel_rows, self._kernel_xor, self._kernel_offsets,
+            _kernels.window_measure(frame, self._window_rows, zeros, self._kernel_k, self._kernel_d,
+                                    self._templates64, self._kernel_rows, self._kernel_xor, self._kernel_offsets,
                                     self._kernel_uniform, self._kernel_banks)
 
     # ------------------------------------------------------------------ per frame
     def segment(self, rgb) -> np.ndarray:
         """The plant mask of one frame, equal to ``segment_lab`` with the tint set."""
-        index = self._load(rgb)
         if not self.numba:
-            return np.take(self.lut, index, mode="wrap")  # mode="wrap": code - 2**24 -> code
-        mask = np.empty(index.shape, np.bool_)
-        _kernels.segment_words(self._words, self._bits, mask.view(np.uint8).reshape(-1))
+            return np.take(self.lut, self._load(rgb), mode="wrap")  # mode="wrap": code - 2**24 -> code
+        mask = np.empty(rgb.shape[:2], np.bool_)
+        _kernels.segment_rgb(_contiguous(rgb), self._bits, mask.view(np.uint8).reshape(-1))
         return mask
 
     def analysed(self, rgb) -> np.ndarray:
@@ -202,10 +207,10 @@ class FastPath:
         """
         if self._filter_full:
             return self.algorithm.analysed(self.segment(rgb))
-        self._windows(rgb)
         if self._fused:
-            self._kernel(self._win_words)
+            self._kernel(rgb)
             return self._kernel_rows.astype(np.bool_)
+        self._windows(rgb)
         # mode="wrap" maps the negative indices (code - 2**24) to the codes
         seg = np.take(self.lut, self._win_index.reshape(self._seg.shape), out=self._seg, mode="wrap")
         if self._p == 0:
@@ -219,7 +224,7 @@ class FastPath:
         if self._fused:
             # one compiled call from the windows to the offset and confidence (_from_scores' own arithmetic)
             n_on, offset, conf = _kernels.window_measure(
-                self._windows(rgb), self._bits, self._kernel_k, self._kernel_d, self._templates64,
+                _contiguous(rgb), self._window_rows, self._bits, self._kernel_k, self._kernel_d, self._templates64,
                 self._kernel_rows, self._kernel_xor, self._kernel_offsets, self._kernel_uniform, self._kernel_banks)
             if n_on == 0 or n_on == self._n_bits:
                 return NO_PATTERN
@@ -231,7 +236,7 @@ class FastPath:
         of the algorithm), equal to ``follower.measure(mask)``; the follower is updated."""
         if not self._fused:
             return self._score(self.analysed(rgb), follower.from_scores)
-        n_on = self._kernel(self._windows(rgb))
+        n_on = self._kernel(rgb)
         if n_on == 0 or n_on == self._n_bits:
             return NO_PATTERN
         return follower.from_scores(self._n_bits - self._kernel_xor)
@@ -244,7 +249,7 @@ class FastPath:
         scores : (n_templates,) int64 ndarray
         """
         if self._fused:
-            self._kernel(self._windows(rgb))
+            self._kernel(rgb)
             return self._n_bits - self._kernel_xor
         self._pack(self.analysed(rgb))
         return self._scores_packed()
@@ -257,7 +262,7 @@ class FastPath:
         return self._index
 
     def _windows(self, rgb):
-        """Widen the analysed rows' windows to RGBA in ``self._win_rgba``; return it."""
+        """numpy engine: widen the analysed rows' windows to RGBA in ``self._win_rgba``; return it."""
         n_rows, n_win, w = self._seg.shape
         if self._rgb_view is not None and rgb.flags.c_contiguous:
             offset, strides = self._rgb_view
@@ -265,12 +270,12 @@ class FastPath:
         else:
             src = np.take(rgb, self._window_rows.ravel(), axis=0, out=self._gathered).reshape(n_rows, n_win * w, 3)
         cv2.cvtColor(src, cv2.COLOR_RGB2RGBA, dst=self._win_rgba)
-        return self._win_words if self._fused else self._win_rgba
+        return self._win_rgba
 
-    def _kernel(self, words):
-        """numba engine: analysed rows and XOR counts of the windows; the number of 1s."""
-        return _kernels.window_scores(words, self._bits, self._kernel_k, self._kernel_d,
-                                      self._templates64, self._kernel_rows, self._kernel_xor)
+    def _kernel(self, rgb):
+        """numba engine: analysed rows and XOR counts of the frame's windows; the number of 1s."""
+        return _kernels.window_scores(_contiguous(rgb), self._window_rows, self._bits, self._kernel_k,
+                                      self._kernel_d, self._templates64, self._kernel_rows, self._kernel_xor)
 
     def _filter_windows(self, st):
         """Median then dilation of each window's centre row, as the reference's per-strip calls.
@@ -314,3 +319,8 @@ class FastPath:
             return NO_PATTERN
         self._pack(rows)
         return (from_scores or self.algorithm._from_scores)(self._scores_packed())
+
+
+def _contiguous(rgb):
+    """The frame as a C-contiguous array, as the compiled kernels are built for (a copy only when needed)."""
+    return rgb if rgb.flags.c_contiguous else np.ascontiguousarray(rgb)

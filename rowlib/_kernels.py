@@ -6,11 +6,11 @@ a small frame (240 x 320, 20 lines: 57,600 window pixels) those passes and the
 cost of each call, not the arithmetic, set the time. The kernels here do the
 same integer arithmetic in one compiled call per frame, by numba:
 
-* :func:`segment_words`: the segmentation table look-up of RGBA words;
+* :func:`segment_rgb`: the segmentation table look-up of a frame's pixels;
 * :func:`window_scores`: for each analysed row, the table look-up of its
-  window, the binary k x k median (a window sum and a threshold), the d x d
-  dilation, the packing into 64-bit words and the XOR popcount against every
-  template (section 2.3.4);
+  window (read from the frame's rows), the binary k x k median (a window sum
+  and a threshold), the d x d dilation, the packing into 64-bit words and the
+  XOR popcount against every template (section 2.3.4);
 * :func:`window_measure`: :func:`window_scores`, then the offset and
   confidence of the scores with the float64 operations, in the same order, of
   ``rowlib.pattern.PatternMatcher._from_scores`` (best bank, best offset,
@@ -20,13 +20,16 @@ same integer arithmetic in one compiled call per frame, by numba:
 * :func:`cell_bits` and :func:`set_bits`: a segmentation table built from the
   Lab cells of the colours (:mod:`rowlib._colour_table`).
 
-They take the table as bits (2 MB instead of the 16 MB bool table, and faster
-to look up here). Everything but the last step of :func:`window_measure` is
-integer arithmetic, and that step repeats the reference's float64 operations,
-so the results are the reference's bit for bit; the tests check that on twin
-frames for every variant and filter option. The look-up, one scalar load per
-pixel, is most of :func:`window_scores`' time; the filter passes are written
-to vectorise (see ``_filter_rows``).
+They read the RGB frame itself, a pixel's colour code ``r | g << 8 | b << 16``
+from its three bytes: no widened copy of the frame, and no OpenCV call (whose
+thread pool would spread a large frame's conversion over the cores), so one
+frame is one thread's work. They take the table as bits (2 MB instead of the
+16 MB bool table, and faster to look up here). Everything but the last step
+of :func:`window_measure` is integer arithmetic, and that step repeats the
+reference's float64 operations, so the results are the reference's bit for
+bit; the tests check that on twin frames for every variant and filter option.
+The look-up, one scalar load per pixel, is most of :func:`window_scores`'
+time; the filter passes are written to vectorise (see ``_filter_rows``).
 
 ``HAVE_NUMBA`` is False when numba cannot be imported; the fast path then keeps
 its numpy engine. Compiled code is cached next to this file (``cache=True``),
@@ -43,7 +46,7 @@ try:  # numba is optional: the numpy engine of rowlib._fast needs none of this
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "segment_words", "window_scores", "window_measure", "cell_bits", "set_bits",
+__all__ = ["HAVE_NUMBA", "segment_rgb", "window_scores", "window_measure", "cell_bits", "set_bits",
            "vegetation"]
 
 
@@ -59,8 +62,9 @@ if HAVE_NUMBA:
         return (x * uint64(0x0101010101010101)) >> uint64(56)
 
     @njit(inline="always", **_JIT)
-    def _bit(bits, word):
-        code = word & 0xFFFFFF              # r | g << 8 | b << 16 of an RGBA word
+    def _bit(bits, row, x):
+        # the table bit of pixel x of an (W, 3) RGB row: colour code r | g << 8 | b << 16
+        code = np.int64(row[x, 0]) | (np.int64(row[x, 1]) << 8) | (np.int64(row[x, 2]) << 16)
         return (bits[code >> 3] >> (code & 7)) & 1
 
     @njit(**_JIT)
@@ -143,20 +147,24 @@ if HAVE_NUMBA:
         return k
 
     @njit(**_JIT)
-    def segment_words(words, bits, out):
-        """``out[j] = table bit of words[j]`` (1-D uint32 words in, 1-D uint8 0/1 out)."""
-        for j in range(words.shape[0]):
-            out[j] = _bit(bits, words[j])
+    def segment_rgb(rgb, bits, out):
+        """``out[y * W + x] = table bit of pixel (y, x)`` ((H, W, 3) uint8 RGB in, 1-D uint8 0/1 out)."""
+        h, w = rgb.shape[0], rgb.shape[1]
+        for y in range(h):
+            row, base = rgb[y], y * w
+            for x in range(w):
+                out[base + x] = _bit(bits, row, x)
         return out
 
     @njit(**_JIT)
-    def window_scores(words, bits, k, d, templates, rows_out, xor_out):
-        """Analysed rows and XOR counts of one frame's window stack.
+    def window_scores(rgb, win_rows, bits, k, d, templates, rows_out, xor_out):
+        """Analysed rows and XOR counts of one frame's windows.
 
-        ``words`` is ``(n_rows, n_win, W)`` uint32, ``n_win >= k + d - 1``: the
-        RGBA words of each analysed row's window (rows ``v - p .. v + p``,
-        ``p = k // 2 + d // 2``, replicated at the frame border as the
-        reference replicates them). Row ``i`` of ``rows_out`` (C-contiguous
+        ``rgb`` is the ``(H, W, 3)`` uint8 frame and ``win_rows`` ``(n_rows,
+        n_win)`` integers, ``n_win >= k + d - 1``: the frame rows of each
+        analysed row's window (rows ``v - p .. v + p``, ``p = k // 2 + d // 2``,
+        clipped to the frame: replicated at its border as the reference
+        replicates them). Row ``i`` of ``rows_out`` (C-contiguous
         uint8 0/1) becomes the k x k median (a 0/1 median is 1 when at least
         ``(k*k + 1) // 2`` of the window is 1; columns replicated at the left
         and right edges, as ``cv2.medianBlur`` does) followed by the d x d
@@ -169,20 +177,20 @@ if HAVE_NUMBA:
         :class:`~rowlib._fast.FastPath` packs them once for both engines.
         Returns the number of 1s in the rows.
         """
-        n_rows, n_win, w = words.shape
+        n_rows, w = win_rows.shape[0], rgb.shape[1]
         n = n_rows * w
         out = rows_out.reshape(n)
         if k == 1 and d == 1:
             for i in range(n_rows):
-                win, base = words[i, 0], i * w
+                row, base = rgb[win_rows[i, 0]], i * w
                 for x in range(w):
-                    out[base + x] = _bit(bits, win[x])
+                    out[base + x] = _bit(bits, row, x)
         else:
-            _filter(words, bits, k, d, out)
+            _filter(rgb, win_rows, bits, k, d, out)
         return _score(out, templates, xor_out)
 
     @njit(**_JIT)
-    def window_measure(words, bits, k, d, templates, rows_out, xor_out, offsets, uniform, n_banks):
+    def window_measure(rgb, win_rows, bits, k, d, templates, rows_out, xor_out, offsets, uniform, n_banks):
         """:func:`window_scores`, then the offset and confidence of the scores.
 
         The scores are ``n_bits - xor_out``; ``offsets`` (float64) and ``uniform``
@@ -193,7 +201,7 @@ if HAVE_NUMBA:
         order; meaningless when ``n_on`` is 0 or every pixel, where the fast
         path returns ``NO_PATTERN``).
         """
-        n_on = window_scores(words, bits, k, d, templates, rows_out, xor_out)
+        n_on = window_scores(rgb, win_rows, bits, k, d, templates, rows_out, xor_out)
         offset, conf = _offset_confidence(rows_out.size - xor_out, offsets, uniform, n_banks)
         return n_on, offset, conf
 
@@ -225,19 +233,19 @@ if HAVE_NUMBA:
         return offset, conf
 
     @njit(**_JIT)
-    def _filter(words, bits, k, d, out):
+    def _filter(rgb, win_rows, bits, k, d, out):
         # the k x k window sums fit in uint8 up to k = 15 (the paper's 7: at most 49), else in uint16
-        n_rows, n_win, w = words.shape
+        n_rows, w = win_rows.shape[0], rgb.shape[1]
         q = max(k // 2, d // 2)
         n = n_rows * (w + 2 * q)
         majority = (k * k + 1) // 2
         if k * k <= 255:
-            _filter_rows(words, bits, k, d, out, np.zeros(n, np.uint8), np.uint8(majority))
+            _filter_rows(rgb, win_rows, bits, k, d, out, np.zeros(n, np.uint8), np.uint8(majority))
         else:
-            _filter_rows(words, bits, k, d, out, np.zeros(n, np.uint16), np.uint16(majority))
+            _filter_rows(rgb, win_rows, bits, k, d, out, np.zeros(n, np.uint16), np.uint16(majority))
 
     @njit(**_JIT)
-    def _filter_rows(words, bits, k, d, out, box_pad, majority):
+    def _filter_rows(rgb, win_rows, bits, k, d, out, box_pad, majority):
         # The analysed rows lie side by side in rows of n = n_rows * (w + 2q) bytes, each row's w
         # columns between q slack columns on either side (q = max(k // 2, d // 2)). Every pass is
         # then one long loop over all analysed rows (long loops vectorise, short ones much less
@@ -247,7 +255,7 @@ if HAVE_NUMBA:
         # indices that are sums of non-negative terms (a possibly negative index gets numba's
         # wrap-around test, which the vectoriser cannot lift). The sums are uint8 (uint16 when
         # k * k > 255) and ``majority`` has their type, so the compare stays narrow as well.
-        n_rows, n_win, w = words.shape
+        n_rows, w = win_rows.shape[0], rgb.shape[1]
         kk, dd = k // 2, d // 2
         q = max(kk, dd)
         s = w + 2 * q                              # stride of the analysed rows
@@ -256,9 +264,9 @@ if HAVE_NUMBA:
         seg = np.empty((k + d - 1, n), np.uint8)
         for i in range(n_rows):
             for r in range(k + d - 1):
-                win, dst = words[i, r], seg[r, i * s + q:i * s + q + w]
+                row, dst = rgb[win_rows[i, r]], seg[r, i * s + q:i * s + q + w]
                 for x in range(w):
-                    dst[x] = _bit(bits, win[x])
+                    dst[x] = _bit(bits, row, x)
         # 2. for each median row j = 0 .. d - 1 (window row kk + j): vertical k-sums (a running
         #    update from row j - 1), the edge columns replicated into the slack, horizontal k-sums,
         #    the majority threshold, ORed into ``on`` (the vertical part of the dilation)
