@@ -9,7 +9,12 @@ presets (0.40 m for maize, 0.25 m for soybean) are our choice for young plants
 of the paper's heights: the paper gives heights, not widths. Maize about 0.50 m
 tall is at its V6 stage (V5 maize is usually 25-36 cm tall, V6 36-51 cm: E.
 Larson, "How to determine corn vegetative growth stages", Mississippi State
-University Extension, 2024).
+University Extension, 2024). Soybean about 0.30 m tall carries its unifoliolate
+pair and several trifoliolate leaves (the staging of Iowa State University's
+"Soybean Growth and Development", PM 1945, which the twin's sprites follow); its
+width of 0.25 m gives rows as wide as CRBD's photographs of soybean rows at that
+stage (notebook 02: a band 0.27 row spacings wide holds half of the twin's row,
+0.27-0.34 in the four real profiles).
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from rowlib.study import crbd
-from rowlib.study.profiles import (CALIBRATION_MARGIN, folded_profile, profile_shape, profile_summary, row_calibration,
-                                   row_fill, row_profiles)
+from rowlib.study.profiles import (CALIBRATION_MARGIN, _calibration_table, folded_profile, profile_shape,
+                                   profile_summary, profiles_at_stage, row_calibration, row_fill, row_profiles)
 
 
 
@@ -77,8 +77,58 @@ def test_row_calibration_holds_the_twin_against_crbd():
     for name, margin in CALIBRATION_MARGIN.items():
         assert band.loc["low", name] == pytest.approx(real[name].min() - margin)
         assert band.loc["high", name] == pytest.approx(real[name].max() + margin)
-    # the default twin's maize rows are like real ones in cover on the line, floor, tails and fill (notebook 02)
-    maize = table.loc[("twin maize", "segmented")]
-    assert all(maize[f"{name}_ok"] for name in ("line_cover", "floor_cover", "tail_ratio", "fill")), maize
+    # the default twin's maize rows are like real ones at their stage in every number (notebook 02), and
+    # its soybean rows in the cover on the line, the tails and the fill
+    assert table.loc[("twin maize", "segmented"), "within"]
+    soybean = table.loc[("twin soybean", "segmented")]
+    assert all(soybean[f"{name}_ok"] for name in ("line_cover", "tail_ratio", "fill")), soybean
+    # against every photograph, most of them of rows just emerged, the soybean's line is too full
+    assert not soybean["within_all_images"]
     # standing plants 0.5 m tall spread their rows over the inter-row: a floor real rows do not have
     assert not table.loc[("twin maize (standing plants)", "segmented"), "floor_cover_ok"]
+
+
+def _shape_rows(source, mask, stages, **numbers):
+    base = dict(line_cover=0.8, floor_cover=0.05, width50=0.15, tail_ratio=3.0, fill=0.9)
+    base.update(numbers)
+    return [dict(source=source, mask=mask, stage=stage, **base) for stage in stages]
+
+
+def test_the_calibration_band_holds_only_the_photographs_at_the_twins_stage():
+    import pandas as pd
+    shapes = pd.DataFrame(
+        _shape_rows("CRBD", "ExG Otsu", [0.10, 0.12], width50=0.10)            # rows just emerged
+        + _shape_rows("CRBD", "ExG Otsu", [0.50], width50=0.30)                 # grown rows
+        + _shape_rows("CRBD", "ExG above local mean", [0.11], width50=0.10)
+        + _shape_rows("CRBD", "ExG above local mean", [0.55], width50=0.32)
+        + _shape_rows("twin soybean", "segmented", [0.52, 0.54], width50=0.31))
+    table = _calibration_table(shapes, 1.25)
+    staged = table.loc["CRBD at the stage of twin soybean"]
+    assert staged["n_images"].to_dict() == {"ExG Otsu": 1, "ExG above local mean": 1}
+    band = table.loc["CRBD band at the stage of twin soybean"]
+    assert band.loc["low", "width50"] == pytest.approx(0.30 - CALIBRATION_MARGIN["width50"])
+    assert band.loc["high", "width50"] == pytest.approx(0.32 + CALIBRATION_MARGIN["width50"])
+    twin = table.loc[("twin soybean", "segmented")]
+    assert twin["within"] and twin["width50_ok"]
+    # against all five photographs (medians 0.10 and 0.21) the grown rows are too wide
+    assert not twin["within_all_images"]
+    everything = _calibration_table(shapes, None)
+    assert everything.loc[("CRBD band", "high"), "width50"] == pytest.approx(0.21 + CALIBRATION_MARGIN["width50"])
+    assert not everything.loc[("twin soybean", "segmented"), "width50_ok"]
+    assert "CRBD at the stage of twin soybean" not in everything.index.get_level_values(0)
+    with pytest.raises(ValueError, match="no CRBD photograph"):
+        _calibration_table(shapes[~((shapes.source == "CRBD") & (shapes.stage > 0.3))], 1.25)
+    for bad in (1.0, 0.5, float("nan"), "1.5", True):
+        with pytest.raises(ValueError, match="stage_factor"):
+            row_calibration(stage_factor=bad)
+
+
+def test_profiles_at_stage_selects_the_crbd_profiles_near_the_twins_mean_cover():
+    low, high = np.full((3, 4), 0.1), np.full((2, 4), 0.5)
+    profiles = {("CRBD", "ExG Otsu"): np.vstack([low, high]), ("CRBD", "ExG above local mean"): low,
+                ("twin soybean", "segmented"): np.full((4, 4), 0.55)}
+    staged = profiles_at_stage(profiles, "twin soybean")
+    assert list(staged) == [("CRBD at the stage of twin soybean", "ExG Otsu")]
+    assert np.array_equal(staged[("CRBD at the stage of twin soybean", "ExG Otsu")], high)
+    with pytest.raises(ValueError, match="twin maize"):
+        profiles_at_stage(profiles, "twin maize")

@@ -4,7 +4,7 @@
 rows) and of the twin's frames (by their true rows) onto one row period, and
 :func:`profile_summary` says how full and how sharp-edged each source's rows
 are (:func:`profile_shape`; notebook 08, Figure 4). :func:`row_calibration`
-holds the twin's plant models against real rows (notebook 02).
+holds the twin's plant models against real rows at the same growth stage (notebook 02).
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from .analyses import _segmented_frames
 from .sweeps import Sweep, _setup
 
 __all__ = ["folded_profile", "profile_shape", "row_fill", "LINE_HALF_WIDTH", "REAL_SEGMENTATION", "row_profiles",
-           "profile_summary", "row_calibration", "CALIBRATION_MARGIN"]
+           "profile_summary", "row_calibration", "stage_sensitivity", "profiles_at_stage", "CALIBRATION_MARGIN",
+           "STAGE_FACTOR"]
 
 #: How the real photographs are segmented for their row profiles (excess green above its local
 #: mean, :func:`rowlib.study.crbd.segment_crbd`), fixed here rather than taken from
@@ -192,48 +193,166 @@ def row_profiles(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, n_bins: in
 #: shape's numbers within the band that CRBD's own two segmentations span, widened by the margin.
 CALIBRATION_MARGIN = {"line_cover": 0.10, "floor_cover": 0.05, "width50": 0.03, "tail_ratio": 0.5, "fill": 0.10}
 
+#: The growth stage of a row profile: the mean of its folded profile, the share of the ground between the
+#: rows that plants cover. :func:`row_calibration` holds each twin crop against the CRBD photographs whose
+#: stage lies within this factor of the twin's: rows at the same stage, since how rows fill and how sharp
+#: their edges are changes as the plants grow.
+STAGE_FACTOR = 1.25
+
+
+def _shapes(crbd_dir, *, n_frames: int, seed: int, n_bins: int, plants) -> pd.DataFrame:
+    """One row per image and mask: source, mask, ``stage`` and the numbers of :data:`CALIBRATION_MARGIN`."""
+    rows = []
+    for source, mask, profile, fill in _profiled(crbd_dir, n_frames=n_frames, seed=seed, n_bins=n_bins,
+                                                 plants=plants):
+        shape = profile_shape(profile)
+        rows.append(dict(source=source, mask=mask, stage=float(profile.mean()),
+                         **{name: shape[name] for name in CALIBRATION_MARGIN if name != "fill"}, fill=fill))
+    return pd.DataFrame(rows)
+
+
+def _band(real: pd.DataFrame) -> tuple:
+    """The tolerance around real rows: the range of the per-segmentation medians, widened by the margin."""
+    medians = real.groupby("mask")[list(CALIBRATION_MARGIN)].median()
+    margin = pd.Series(CALIBRATION_MARGIN)
+    return medians.min() - margin, medians.max() + margin
+
+
+def _calibration_table(shapes: pd.DataFrame, stage_factor) -> pd.DataFrame:
+    """:func:`row_calibration`'s table from :func:`_shapes` (``stage_factor`` None: every CRBD photograph)."""
+    names = list(CALIBRATION_MARGIN)
+    table = shapes.groupby(["source", "mask"], sort=False)[["stage"] + names].median()
+    table.insert(0, "n_images", shapes.groupby(["source", "mask"], sort=False).size())
+    real = shapes[shapes.source == "CRBD"]
+    low_all, high_all = _band(real)
+    twin = [key for key in table.index if key[0] != "CRBD" and key[1] == "segmented"]
+    extra, verdicts = [], {}
+    for key in twin:
+        stage = table.loc[key, "stage"]
+        if stage_factor is None:
+            low, high = low_all, high_all
+        else:
+            near = real[(real.stage >= stage / stage_factor) & (real.stage <= stage * stage_factor)]
+            if near.empty:
+                raise ValueError(f"no CRBD photograph has a stage within stage_factor={stage_factor} of {key[0]}'s "
+                                 f"{stage:.3f}")
+            low, high = _band(near)
+            for mask, group in near.groupby("mask"):
+                extra.append(pd.Series(dict(n_images=len(group), **group[["stage"] + names].median()),
+                                       name=(f"CRBD at the stage of {key[0]}", mask)))
+            extra += [low.rename((f"CRBD band at the stage of {key[0]}", "low")),
+                      high.rename((f"CRBD band at the stage of {key[0]}", "high"))]
+        ok = {f"{name}_ok": bool(low[name] <= table.loc[key, name] <= high[name]) for name in names}
+        ok["within"] = all(ok.values())
+        ok["within_all_images"] = all(low_all[n] <= table.loc[key, n] <= high_all[n] for n in names)
+        verdicts[key] = ok
+    verdict = pd.DataFrame(list(verdicts.values()), index=pd.MultiIndex.from_tuples(list(verdicts),
+                                                                                  names=["source", "mask"]))
+    table = table.join(verdict.astype(object))
+    band = pd.DataFrame([low_all, high_all], index=pd.MultiIndex.from_tuples(
+        [("CRBD band", "low"), ("CRBD band", "high")], names=["source", "mask"]))
+    out = pd.concat([table, pd.DataFrame(extra), band])
+    out.index = pd.MultiIndex.from_tuples(out.index, names=["source", "mask"])
+    return out
+
 
 def row_calibration(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, plants=("flat", "top", "standing"),
-                    n_bins: int = 100) -> pd.DataFrame:
+                    n_bins: int = 100, stage_factor=STAGE_FACTOR) -> pd.DataFrame:
     """The twin's row profile against CRBD's, for each plant model: the calibration of step 1.
 
     For every source (CRBD's two segmentations; each crop and plant model of
     the twin, segmented as the sweeps do), the medians over its images of
-    :func:`profile_shape`'s ``line_cover``, ``floor_cover``, ``width50`` and
-    ``tail_ratio`` and of :func:`row_fill`. The twin's rows are calibrated when each number lies in
+    the growth ``stage`` (:data:`STAGE_FACTOR`), of :func:`profile_shape`'s
+    ``line_cover``, ``floor_cover``, ``width50`` and ``tail_ratio`` and of
+    :func:`row_fill`. The twin's rows are calibrated when each number lies in
     the band of CRBD's two segmentations widened by :data:`CALIBRATION_MARGIN`
     (how much the two ways of reading the same photographs disagree is the
-    measure of what "like real rows" can mean). CRBD's crops are not the
-    paper's; the comparison is with real rows in general.
+    measure of what "like real rows" can mean). The band is that of the CRBD
+    photographs at the twin crop's growth stage: their stage within
+    ``stage_factor`` of the twin's. CRBD's crops are not the paper's, and most
+    of its photographs show rows just after emergence, narrower and gappier
+    than rows of plants 0.3-0.5 m tall; ``within_all_images`` says whether the
+    twin's rows also lie in the band of all 56 photographs.
+
+    Parameters
+    ----------
+    stage_factor : float > 1 or None, optional
+        How near in stage a CRBD photograph must be to count; None: every
+        photograph (the band of ``within_all_images``).
 
     Returns
     -------
     table : DataFrame
-        Index (source, mask); the five medians, and for the twin's segmented
-        rows ``within`` (every number within tolerance) and, per number,
-        ``<name>_ok``. The last rows, ``("CRBD band", "low")`` and
-        ``("CRBD band", "high")``, give the tolerance.
+        Index (source, mask); ``n_images``, the six medians, and for the
+        twin's segmented rows ``within`` (every number within tolerance),
+        ``within_all_images`` and, per number, ``<name>_ok``. The rows
+        ``("CRBD at the stage of <source>", <mask>)`` give the photographs at
+        each twin source's stage and ``("CRBD band at the stage of <source>",
+        "low" | "high")`` their tolerance; the last rows, ``("CRBD band",
+        "low" | "high")``, the tolerance of all photographs.
+
+    Raises
+    ------
+    ValueError
+        If ``stage_factor`` is not None nor a number above 1, or no CRBD
+        photograph lies within it of a twin source's stage.
     """
-    rows = {}
-    for source, mask, profile, fill in _profiled(crbd_dir, n_frames=n_frames, seed=seed, n_bins=n_bins,
-                                                 plants=plants):
-        shape = profile_shape(profile)
-        rows.setdefault((source, mask), []).append(
-            dict({name: shape[name] for name in CALIBRATION_MARGIN if name != "fill"}, fill=fill))
-    table = pd.DataFrame({key: pd.DataFrame(value).median() for key, value in rows.items()}).T
-    table.index.names = ["source", "mask"]
-    real = table.loc["CRBD"]
-    low = real.min() - pd.Series(CALIBRATION_MARGIN)
-    high = real.max() + pd.Series(CALIBRATION_MARGIN)
-    twin = [key for key in table.index if key[0] != "CRBD" and key[1] == "segmented"]
-    for name in CALIBRATION_MARGIN:
-        table[f"{name}_ok"] = pd.Series({key: bool(low[name] <= table.loc[key, name] <= high[name]) for key in twin},
-                                        dtype=object)
-    table["within"] = pd.Series({key: all(table.loc[key, f"{n}_ok"] for n in CALIBRATION_MARGIN) for key in twin},
-                                dtype=object)
-    band = pd.DataFrame([low, high], index=pd.MultiIndex.from_tuples([("CRBD band", "low"), ("CRBD band", "high")],
-                                                                      names=["source", "mask"]))
-    return pd.concat([table, band])
+    if stage_factor is not None:
+        if isinstance(stage_factor, bool) or not isinstance(stage_factor, (int, float)) or \
+                not np.isfinite(stage_factor) or stage_factor <= 1:
+            raise ValueError(f"stage_factor must be a finite number above 1 or None, got stage_factor={stage_factor!r}")
+    shapes = _shapes(crbd_dir, n_frames=n_frames, seed=seed, n_bins=n_bins, plants=plants)
+    return _calibration_table(shapes, stage_factor)
+
+
+def profiles_at_stage(profiles: dict, source: str, *, stage_factor: float = STAGE_FACTOR) -> dict:
+    """The CRBD profiles of :func:`row_profiles` at the growth stage of a twin ``source``.
+
+    The stage of a profile is its mean (:data:`STAGE_FACTOR`); the twin's is
+    the median over its segmented frames, as in :func:`row_calibration`.
+
+    Returns
+    -------
+    profiles : dict
+        ``(f"CRBD at the stage of {source}", mask) -> (n, n_bins)`` array for each
+        CRBD segmentation with at least one photograph within ``stage_factor``.
+    """
+    if (source, "segmented") not in profiles:
+        raise ValueError(f"profiles hold no segmented rows of source={source!r}")
+    stage = float(np.median(profiles[(source, "segmented")].mean(axis=1)))
+    out = {}
+    for (name, mask), array in profiles.items():
+        if name == "CRBD":
+            stages = array.mean(axis=1)
+            near = array[(stages >= stage / stage_factor) & (stages <= stage * stage_factor)]
+            if len(near):
+                out[(f"CRBD at the stage of {source}", mask)] = near
+    return out
+
+
+def stage_sensitivity(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, factors=(None, STAGE_FACTOR, 1.5),
+                      n_bins: int = 100) -> pd.DataFrame:
+    """How the calibration's verdict on the default (flat) twin depends on the stage window.
+
+    One row per ``stage_factor`` of ``factors`` (None: every photograph) and
+    twin crop: the number of CRBD photographs in the window (over both
+    segmentations), ``within`` and each ``<name>_ok`` of :func:`row_calibration`.
+    """
+    shapes = _shapes(crbd_dir, n_frames=n_frames, seed=seed, n_bins=n_bins, plants=("flat",))
+    rows = []
+    for factor in factors:
+        table = _calibration_table(shapes, factor)
+        for crop in ("maize", "soybean"):
+            source = f"twin {crop}"
+            verdict = table.loc[(source, "segmented")]
+            if factor is None:
+                n = int(table.loc["CRBD", "n_images"].sum())
+            else:
+                n = int(table.loc[f"CRBD at the stage of {source}", "n_images"].sum())
+            rows.append(dict(stage_factor="all images" if factor is None else factor, source=source,
+                             n_crbd_profiles=n, within=bool(verdict["within"]),
+                             **{f"{name}_ok": bool(verdict[f"{name}_ok"]) for name in CALIBRATION_MARGIN}))
+    return pd.DataFrame(rows)
 
 
 def profile_summary(profiles: dict) -> pd.DataFrame:

@@ -57,7 +57,10 @@ DESCRIPTIONS = [
      "Fig. 1's segmentations scored against the twin's crop and plant masks (IoU, precision, recall)"),
     ("tables/twin_drawn.csv", "02_digital_twin", "what the twin drew per crop and condition: weed cover, yaw, plants, the share of the frame crop and weeds cover"),
     ("tables/twin_row_calibration.csv", "02_digital_twin",
-     "the twin's rows against CRBD's by plant model: line cover, floor, width, tails, fill, within tolerance"),
+     "the twin's rows against CRBD's at the same growth stage, by plant model: line cover, floor, width, tails, "
+     "fill, within tolerance"),
+    ("tables/twin_row_calibration_stage.csv", "02_digital_twin",
+     "how the calibration's verdict moves with the growth-stage window (all photographs, x1.25, x1.5)"),
     ("tables/twin_row_width.csv", "02_digital_twin", "the band the twin's rows cover, the templates' width"),
     ("tables/response_wide_range.csv", "04_response", "estimate against true offset over a wide range, every method"),
     ("tables/summary_accuracy_confidence.csv", "05_accuracy",
