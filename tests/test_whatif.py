@@ -24,7 +24,8 @@ def sets():
 
 
 def test_every_set_names_its_table_and_builds_valid_sweeps(sets):
-    assert set(sets) == {"pivots", "yaw", "estimators", "lens", "width", "volume", "combined", "noise", "weeds", "sizes"}
+    assert set(sets) == {"pivots", "yaw", "estimators", "lens", "width", "volume", "combined", "noise", "weeds", "sizes",
+                         "plants"}
     for whatif in sets.values():
         assert whatif.table.startswith("beyond_")
         for case in whatif.cases.values():
@@ -33,7 +34,7 @@ def test_every_set_names_its_table_and_builds_valid_sweeps(sets):
 
 
 @pytest.mark.parametrize("name", ["pivots", "yaw", "estimators", "lens", "width", "combined", "noise",
-                                  "weeds", "sizes"])
+                                  "weeds", "sizes", "plants"])
 def test_each_set_has_the_cases_and_columns_of_its_committed_table(sets, name):
     # the data of the what-if and the table make check whatif wrote must agree: same cases, same leading columns
     whatif = sets[name]
@@ -43,14 +44,17 @@ def test_each_set_has_the_cases_and_columns_of_its_committed_table(sets, name):
     assert committed[whatif.label].tolist() == list(whatif.cases)
     for column in leading[1:]:
         values = [case.columns[column] for case in whatif.cases.values()]
-        assert committed[column].tolist() == pytest.approx(values, rel=1e-5)
+        if all(isinstance(v, str) for v in values):
+            assert committed[column].tolist() == values
+        else:
+            assert committed[column].tolist() == pytest.approx(values, rel=1e-5)
 
 
 def test_the_default_cases_change_nothing(sets):
     defaults = {"pivots": "image centre (default)", "yaw": "5 deg on the ground (default)",
                 "estimators": "the paper's words (default)", "lens": "default",
                 "width": "the crop's plant width (default)", "combined": "default", "noise": "as drawn (default)",
-                "weeds": "0.05-0.30 m (default)", "sizes": "as the crop's (default)"}
+                "weeds": "0.05-0.30 m (default)", "sizes": "as the crop's (default)", "plants": "flat (default)"}
     for name, case_name in defaults.items():
         assert case_options(sets[name].cases[case_name]) == {}, name
 
@@ -100,6 +104,19 @@ def test_lens_sizes_weeds_and_noise_cases(sets):
     assert noise.columns == dict(plant_dither_m=0.0, plant_rotation_deg=0.0, mirrored_plants=True, vp_noise_deg=0.0)
     combined = sets["combined"].cases["no yaw, templates 0.8 wide"]
     assert case_options(combined)["twin"] == {"vp_noise_deg": 0.0}
+
+
+def test_plant_model_cases_change_only_how_the_twins_plants_lie(sets):
+    cases = sets["plants"].cases
+    assert list(cases) == ["flat (default)", "standing", "top"]
+    assert [c.columns["plants"] for c in cases.values()] == ["flat", "standing", "top"]
+    assert case_options(cases["standing"]) == {"twin": {"plants": "standing"}}
+    assert case_options(cases["top"]) == {"twin": {"plants": "top"}}
+
+
+def test_a_case_column_named_as_the_label_is_refused():
+    with pytest.raises(ValueError, match="label='plants' is also a column"):
+        WhatIf("beyond_x", "plants", {"flat (default)": Case({"plants": "flat"})})
 
 
 def test_a_bad_case_is_refused_by_name():

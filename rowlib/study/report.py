@@ -110,6 +110,8 @@ DESCRIPTIONS = [
     ("tables/beyond_plant_noise_check.csv", "make whatif (09_open_choices)", "the reduced check on twins with quieter plants"),
     ("tables/beyond_weed_size.csv", "make whatif (09_open_choices)", "the reduced check with smaller and larger weeds"),
     ("tables/beyond_plant_size.csv", "make whatif (09_open_choices)", "the reduced check with smaller and larger plants"),
+    ("tables/beyond_plant_model.csv", "make whatif (09_open_choices)",
+     "the reduced check with the twin's plants standing or seen from above"),
     ("tables/closed_loop_tracking.csv", "10_closed_loop", "section 3.6: tools' RMS error by crop, weeds, missing, variant"),
     ("tables/closed_loop_delays.csv", "10_closed_loop", "section 3.6: half-step lag of each controller variant"),
     ("tables/closed_loop_filter_lags.csv", "10_closed_loop", "section 3.6: step and ramp lags of the filters alone"),

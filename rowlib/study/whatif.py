@@ -25,7 +25,7 @@ from scipy.optimize import brentq
 
 from .._validate import check_below, check_int, check_positive
 from ..camera import PAPER_DIST, Camera
-from ..twin.field import WEED_DIAMETER_M, TwinConfig, check_weed_diameter
+from ..twin.field import PLANT_MODELS, WEED_DIAMETER_M, TwinConfig, check_weed_diameter
 from .sweeps import SERIES, Sweep, run_sweep_groups
 from .variants import VARIANTS
 
@@ -97,6 +97,11 @@ class WhatIf:
             raise ValueError(f"what-if {self.table!r} must hold at least one case")
         if self.extra is not None and self.extra not in EXTRAS:
             raise ValueError(f"extra must be one of {sorted(EXTRAS)}, got extra={self.extra!r}")
+        clashing = sorted(name for name, case in self.cases.items() if self.label in case.columns)
+        if clashing:
+            # the case's column would overwrite the case names in the table's first column
+            raise ValueError(f"what-if {self.table!r}: label={self.label!r} is also a column of the cases "
+                             f"{clashing}; name the label or the column otherwise")
 
     def first(self, n_cases: int) -> "WhatIf":
         """This what-if with its first ``n_cases`` cases only (all of them for 0)."""
@@ -223,7 +228,10 @@ def whatif_sets(camera: Camera | None = None) -> dict:
       0.7 times as wide (the closest choices with ground-band templates), joined;
     - ``noise``: plants with less dither and rotation, symmetric, without yaw;
     - ``weeds``: the same cover made of smaller or larger weeds;
-    - ``sizes``: plants 0.75 and 1.25 times the crop's size.
+    - ``sizes``: plants 0.75 and 1.25 times the crop's size;
+    - ``plants``: the twin's plants standing upright (as the pattern
+      templates' plant volume has them) or seen from straight above, in
+      place of the camera's view laid flat.
     """
     cam = Camera.paper() if camera is None else camera
     centre_m = centre_column_y(cam, cam.cy)                    # the twin's default pivot
@@ -250,6 +258,8 @@ def whatif_sets(camera: Camera | None = None) -> dict:
              "none of the three, and no yaw": clean | dict(mirrored_plants=True, vp_noise_deg=0.0)}
     weeds = {"0.05-0.30 m (default)": None, "small: 0.02-0.10 m": (0.02, 0.10), "large: 0.10-0.40 m": (0.10, 0.40)}
     sizes = {"as the crop's (default)": None, "0.75 of it": 0.75, "1.25 of it": 1.25}
+    plant_models = {f"{defaults.plants} (default)": defaults.plants,
+                    **{model: model for model in PLANT_MODELS if model != defaults.plants}}
 
     def pattern_width(factor):
         return {} if factor is None else {"Pattern": {"plant_width_factor": check_positive(factor, "factor")}}
@@ -316,4 +326,7 @@ def whatif_sets(camera: Camera | None = None) -> dict:
             name: Case({"plant_scale": 1.0 if f is None else check_positive(f, "plant_scale")},
                        sweep={} if f is None else {"plant_scale": f})
             for name, f in sizes.items()}, extra="pattern_all_weed_ends_mm"),
+        "plants": WhatIf("beyond_plant_model", "case", {
+            name: Case({"plants": model}, twin={} if model == defaults.plants else {"plants": model})
+            for name, model in plant_models.items()}, extra="pattern_all_weed_ends_mm"),
     }
