@@ -200,6 +200,12 @@ CALIBRATION_MARGIN = {"line_cover": 0.10, "floor_cover": 0.05, "width50": 0.03, 
 STAGE_FACTOR = 1.25
 
 
+def _at_stage(stages, stage: float, stage_factor: float) -> np.ndarray:
+    """Which of ``stages`` lie within ``stage_factor`` of ``stage`` (:data:`STAGE_FACTOR`)."""
+    stages = np.asarray(stages, dtype=float)
+    return (stages >= stage / stage_factor) & (stages <= stage * stage_factor)
+
+
 def _shapes(crbd_dir, *, n_frames: int, seed: int, n_bins: int, plants) -> pd.DataFrame:
     """One row per image and mask: source, mask, ``stage`` and the numbers of :data:`CALIBRATION_MARGIN`."""
     rows = []
@@ -232,7 +238,7 @@ def _calibration_table(shapes: pd.DataFrame, stage_factor) -> pd.DataFrame:
         if stage_factor is None:
             low, high = low_all, high_all
         else:
-            near = real[(real.stage >= stage / stage_factor) & (real.stage <= stage * stage_factor)]
+            near = real[_at_stage(real.stage, stage, stage_factor)]
             if near.empty:
                 raise ValueError(f"no CRBD photograph has a stage within stage_factor={stage_factor} of {key[0]}'s "
                                  f"{stage:.3f}")
@@ -323,8 +329,7 @@ def profiles_at_stage(profiles: dict, source: str, *, stage_factor: float = STAG
     out = {}
     for (name, mask), array in profiles.items():
         if name == "CRBD":
-            stages = array.mean(axis=1)
-            near = array[(stages >= stage / stage_factor) & (stages <= stage * stage_factor)]
+            near = array[_at_stage(array.mean(axis=1), stage, stage_factor)]
             if len(near):
                 out[(f"CRBD at the stage of {source}", mask)] = near
     return out
