@@ -3,7 +3,8 @@ import pytest
 
 from rowlib.study import crbd
 from rowlib.study.profiles import (CALIBRATION_MARGIN, _calibration_table, folded_profile, profile_shape,
-                                   profile_summary, profiles_at_stage, row_calibration, row_fill, row_profiles)
+                                   profile_summary, profiles_at_stage, row_calibration, row_fill, row_profiles,
+                                   stage_sensitivity)
 
 
 
@@ -121,6 +122,8 @@ def test_the_calibration_band_holds_only_the_photographs_at_the_twins_stage():
     for bad in (1.0, 0.5, float("nan"), "1.5", True):
         with pytest.raises(ValueError, match="stage_factor"):
             row_calibration(stage_factor=bad)
+        with pytest.raises(ValueError, match="stage_factor"):
+            stage_sensitivity(factors=(None, bad))
 
 
 def test_profiles_at_stage_selects_the_crbd_profiles_near_the_twins_mean_cover():
@@ -132,3 +135,6 @@ def test_profiles_at_stage_selects_the_crbd_profiles_near_the_twins_mean_cover()
     assert np.array_equal(staged[("CRBD at the stage of twin soybean", "ExG Otsu")], high)
     with pytest.raises(ValueError, match="twin maize"):
         profiles_at_stage(profiles, "twin maize")
+    for bad in (None, 1.0, 0.8, float("inf"), "2"):
+        with pytest.raises(ValueError, match="stage_factor must be a finite number above 1, got"):
+            profiles_at_stage(profiles, "twin soybean", stage_factor=bad)

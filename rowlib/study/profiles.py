@@ -200,6 +200,16 @@ CALIBRATION_MARGIN = {"line_cover": 0.10, "floor_cover": 0.05, "width50": 0.03, 
 STAGE_FACTOR = 1.25
 
 
+def _check_stage_factor(stage_factor, *, allow_none: bool = True):
+    """Raise unless ``stage_factor`` is a finite number above 1 (or None, every photograph, where allowed)."""
+    if stage_factor is None and allow_none:
+        return
+    if isinstance(stage_factor, bool) or not isinstance(stage_factor, (int, float)) or \
+            not np.isfinite(stage_factor) or stage_factor <= 1:
+        allowed = "a finite number above 1" + (" or None" if allow_none else "")
+        raise ValueError(f"stage_factor must be {allowed}, got stage_factor={stage_factor!r}")
+
+
 def _at_stage(stages, stage: float, stage_factor: float) -> np.ndarray:
     """Which of ``stages`` lie within ``stage_factor`` of ``stage`` (:data:`STAGE_FACTOR`)."""
     stages = np.asarray(stages, dtype=float)
@@ -303,10 +313,7 @@ def row_calibration(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, plants=
         If ``stage_factor`` is not None nor a number above 1, or no CRBD
         photograph lies within it of a twin source's stage.
     """
-    if stage_factor is not None:
-        if isinstance(stage_factor, bool) or not isinstance(stage_factor, (int, float)) or \
-                not np.isfinite(stage_factor) or stage_factor <= 1:
-            raise ValueError(f"stage_factor must be a finite number above 1 or None, got stage_factor={stage_factor!r}")
+    _check_stage_factor(stage_factor)
     shapes = _shapes(crbd_dir, n_frames=n_frames, seed=seed, n_bins=n_bins, plants=plants)
     return _calibration_table(shapes, stage_factor)
 
@@ -322,7 +329,14 @@ def profiles_at_stage(profiles: dict, source: str, *, stage_factor: float = STAG
     profiles : dict
         ``(f"CRBD at the stage of {source}", mask) -> (n, n_bins)`` array for each
         CRBD segmentation with at least one photograph within ``stage_factor``.
+
+    Raises
+    ------
+    ValueError
+        If ``stage_factor`` is not a finite number above 1, or ``profiles``
+        hold no segmented rows of ``source``.
     """
+    _check_stage_factor(stage_factor, allow_none=False)
     if (source, "segmented") not in profiles:
         raise ValueError(f"profiles hold no segmented rows of source={source!r}")
     stage = float(np.median(profiles[(source, "segmented")].mean(axis=1)))
@@ -342,7 +356,11 @@ def stage_sensitivity(crbd_dir=None, *, n_frames: int = 20, seed: int = 0, facto
     One row per ``stage_factor`` of ``factors`` (None: every photograph) and
     twin crop: the number of CRBD photographs in the window (over both
     segmentations), ``within`` and each ``<name>_ok`` of :func:`row_calibration`.
+    Each factor is checked as :func:`row_calibration` checks ``stage_factor``,
+    before any profile is computed.
     """
+    for factor in factors:
+        _check_stage_factor(factor)
     shapes = _shapes(crbd_dir, n_frames=n_frames, seed=seed, n_bins=n_bins, plants=("flat",))
     rows = []
     for factor in factors:
