@@ -15,7 +15,7 @@ NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 EXECUTED   := $(patsubst notebooks/%.ipynb,results/notebooks/%.ipynb,$(NOTEBOOKS))
 
 .DEFAULT_GOAL := help
-.PHONY: help env plants samples scenes tune figures test check whatif bench clean
+.PHONY: help env plants samples scenes tune figures test check whatif identify bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z][a-zA-Z_-]*:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 12
@@ -70,6 +70,11 @@ whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the 
 	$(RUNLOG) whatif -- $(PAPERMILL) -p per_offset 12 -p step_m 0.02 -p n_frames 40 -p cases_per_set 0 -p tables_dir results/tables \
 		notebooks/09_open_choices.ipynb results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb \
 		&& mv results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb results/notebooks/09_open_choices_whatif.ipynb
+
+IDENTIFY_TRIALS ?= 300
+identify: $(STAMP)  ## the paper preset identified on the calibration cells (not in CI; resumable, about 1-3 h): results/tables/paper_twin_search.csv, data/paper/twin_preset.csv
+	$(RUNLOG) identify-search -- $(PY) -m rowlib.study.identify search --trials $(IDENTIFY_TRIALS)
+	$(RUNLOG) identify-confirm -- $(PY) -m rowlib.study.identify confirm --top 5
 
 clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache

@@ -209,6 +209,13 @@ def test_dataset_order_and_count(cam):
         (dict(seed=-1), "seed"),
         (dict(seed=1.5), "seed"),
         (dict(plants="lying"), "plants"),
+        (dict(weed_cover_basis="soil"), "weed_cover_basis"),
+        (dict(vp_noise_dist="cauchy"), "vp_noise_dist"),
+        (dict(n_rows=3), "n_rows"),
+        (dict(n_rows=0), "n_rows"),
+        (dict(n_rows=4.0), "n_rows"),
+        (dict(shading_strength=-0.1), "shading_strength"),
+        (dict(shading_strength=float("nan")), "shading_strength"),
     ],
 )
 def test_bad_parameters_are_rejected(cam, kwargs, match):
@@ -353,3 +360,62 @@ def test_top_plants_are_the_top_sprites_at_one_scale(cam):
     np.testing.assert_allclose(w_m / h_m, aspect)                               # each keeps its own shape
     # the set's mean span is the crop's plant width (within the size factor's spread)
     assert np.mean(np.maximum(h_m, w_m)) == pytest.approx(maize.plant_width_m, rel=0.1)
+
+
+@pytest.mark.parametrize("crop", [Crop.maize(), Crop.soybean()], ids=lambda c: c.name)
+def test_weed_cover_basis_sets_what_the_cover_is_a_fraction_of(cam, crop):
+    frames = {basis: FieldTwin(cam, crop, weed_cover=0.2, seed=4, weed_cover_basis=basis).render(0.01)
+              for basis in ("inter_row", "frame", "crop")}
+    # the cover is reached in its own basis ...
+    for frame in frames.values():
+        assert frame.params["weed_cover"] == pytest.approx(0.2, abs=0.04)
+    # ... and weeds a fifth of the crop's pixels are far fewer than a fifth of the whole frame
+    crop_frame = frames["crop"]
+    assert crop_frame.mask_weed.sum() == pytest.approx(0.2 * crop_frame.mask_crop.sum(), rel=0.35)
+    assert frames["frame"].mask_weed.mean() == pytest.approx(0.2, abs=0.05)
+    assert crop_frame.mask_weed.sum() < 0.8 * frames["frame"].mask_weed.sum()
+
+
+def test_a_cover_the_inter_row_cannot_hold_stops_at_its_reach(cam):
+    # 60 % of the whole frame, weeds in the inter-row only: reached as far as it goes, in bounded time
+    frame = FieldTwin(cam, Crop.maize(), weed_cover=0.6, seed=1, weed_cover_basis="frame").render(0.0)
+    assert 0.4 < frame.params["weed_cover"] <= 0.62
+
+
+def test_a_finite_field_holds_its_rows_and_nothing_beyond(cam):
+    crop = Crop.maize()
+    twin = FieldTwin(cam, crop, weed_cover=0.2, seed=2, n_rows=2, vp_noise_deg=0.0, distorted=False)
+    frame = twin.render(0.0)
+    phase = twin.row_phase(0.0)
+    X, _ = twin._captured_ground
+    beyond = np.abs(X) > crop.row_spacing_m + crop.plant_width_m      # beyond the two rows at +-s/2
+    vegetation = frame.mask_crop | frame.mask_weed
+    assert vegetation[beyond].mean() < 0.01
+    everywhere = FieldTwin(cam, crop, weed_cover=0.2, seed=2, vp_noise_deg=0.0, distorted=False).render(0.0)
+    assert (everywhere.mask_crop | everywhere.mask_weed)[beyond].mean() > 0.1
+    # the two rows themselves are drawn
+    assert frame.mask_crop[np.abs(phase) < 0.1].mean() > 0.2
+
+
+def test_normal_yaw_stays_within_its_bound_and_is_narrower(cam):
+    uniform = [FieldTwin(cam, Crop.maize(), seed=0).render(0.0, index=i).params["yaw_deg"] for i in range(60)]
+    normal = [FieldTwin(cam, Crop.maize(), seed=0, vp_noise_dist="normal").render(0.0, index=i).params["yaw_deg"]
+              for i in range(60)]
+    assert max(abs(y) for y in normal) <= 5.0
+    assert np.std(normal) < 0.85 * np.std(uniform)
+
+
+def test_shading_strength_scales_the_shadow(cam):
+    def spread(strength):
+        twin = FieldTwin(cam, Crop.soybean(), seed=5, weed_cover=0.0, shading_strength=strength)
+        frames = [twin.render(0.0, index=i) for i in range(6)]
+        return float(np.mean([f.rgb.astype(float).mean(axis=2).std() for f in frames if f.params["shade"]]))
+
+    assert spread(0.0) < spread(1.0) < spread(1.5)
+    default = FieldTwin(cam, Crop.soybean(), seed=5).render(0.0, index=1).rgb
+    assert np.array_equal(default, FieldTwin(cam, Crop.soybean(), seed=5, shading_strength=1.0).render(0.0, index=1).rgb)
+
+
+def test_the_video_twin_refuses_settings_it_does_not_draw(cam):
+    with pytest.raises(ValueError, match="n_rows"):
+        FieldTwin(cam, Crop.maize(), n_rows=4).drive(0.0, 1.0, 5.0, 0.4)

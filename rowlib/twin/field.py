@@ -50,8 +50,9 @@ from ..crop import Crop
 from ..segmentation import target_tint
 from ._composite import any_opaque, paste, paste_label
 
-__all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "GROUND_PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
-           "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
+__all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "WEED_COVER_BASES", "YAW_DISTRIBUTIONS", "GROUND_PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
+           "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set", "PRESETS", "PAPER_PRESET_FILE",
+           "read_preset_file", "parse_preset_value", "paper_preset_values", "pivot_for_fraction", "preset_twin_settings"]
 
 #: How crop plants are laid into the scene (:class:`FieldTwin` ``plants``).
 PLANT_MODELS = ("flat", "standing", "top")
@@ -64,6 +65,13 @@ GROUND_PLANT_MODELS = ("flat", "top")
 PLANT_DITHER_M = 0.012
 PLANT_ROTATION_DEG = 8.0
 
+#: What the weed cover is a fraction of (:class:`TwinConfig` ``weed_cover_basis``): the
+#: inter-row soil (the default), every ground pixel of the frame, or the crop's own pixels.
+WEED_COVER_BASES = ("inter_row", "frame", "crop")
+#: How the rows' yaw is drawn (:class:`TwinConfig` ``vp_noise_dist``): uniform in
+#: +-``vp_noise_deg``, or normal with ``vp_noise_deg`` as two standard deviations, clipped there.
+YAW_DISTRIBUTIONS = ("uniform", "normal")
+
 #: Smallest and largest ground diameter of a weed, metres (:class:`FieldTwin`
 #: ``weed_diameter_m``); the paper shows its weeds (Figs. 10 and 11) and gives no sizes.
 WEED_DIAMETER_M = (0.05, 0.30)
@@ -72,6 +80,14 @@ WEED_DIAMETER_M = (0.05, 0.30)
 _WEED_ROTATION_DEG = 8.0
 
 PLANTS_DIR = Path(__file__).resolve().parents[2] / "data" / "plants"
+
+#: The twin presets (:meth:`TwinConfig.preset`): ``"field"``, the defaults, calibrated on real
+#: rows (CRBD); ``"paper"``, the paper's own twin, identified from part of its tables
+#: (:mod:`rowlib.study.identify`) and read from :data:`PAPER_PRESET_FILE`.
+PRESETS = ("field", "paper")
+#: The paper preset's settings: each with its range, its field value, its identified value and the
+#: paper's words that allow the range (section, figure).
+PAPER_PRESET_FILE = Path(__file__).resolve().parents[2] / "data" / "paper" / "twin_preset.csv"
 
 #: Margin in pixels of the ideal canvas around the image, so that the barrel
 #: distortion, which sees beyond the pinhole frame, still finds content.
@@ -159,6 +175,20 @@ def _check_abs_at_most(value, name: str, bound: float) -> float:
     return value
 
 
+def _check_n_rows(value, name: str) -> int:
+    value = check_int(value, name, 2)
+    if value % 2:
+        raise ValueError(f"{name} must be even (as many rows either side of the camera), got {name}={value!r}")
+    return value
+
+
+def _check_in(value, name: str, low: float, high: float) -> float:
+    value = check_finite(value, name)
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {name}={value!r}")
+    return value
+
+
 def _optional(check):
     return lambda value, name: None if value is None else check(value, name)
 
@@ -226,6 +256,25 @@ class TwinConfig:
         ground, the plant seen from straight above (the ``<crop>_top`` sprites)
         scaled evenly so that the plants' mean span is ``plant_width_m``.
         Weeds always stand.
+    weed_cover_basis : {"inter_row", "frame", "crop"}
+        What ``weed_cover`` is a fraction of: the inter-row soil farther than
+        half a plant width from a row (the default), every ground pixel of
+        the frame, or the pixels of the crop drawn in the frame (weed area
+        relative to crop area). The paper says "cover of weeds (in terms of
+        5%, 20%, 40%, 60%)" and does not say of what. Weeds always grow in
+        the inter-row.
+    vp_noise_dist : {"uniform", "normal"}
+        How the yaw is drawn: uniform in ``[-vp_noise_deg, vp_noise_deg]``,
+        or normal with ``vp_noise_deg`` as two standard deviations, clipped
+        at +-``vp_noise_deg`` (the paper's "noise of +-5 deg").
+    n_rows : int or None
+        Number of rows the field holds, an even int >= 2 (half of them either
+        side of the camera at offset 0: a finite field is not periodic), or
+        None: rows everywhere (the default). Weeds grow between its rows only.
+    shading_strength : float
+        Factor on the depth and tint of the partial shadows and on the
+        brightness of the flare, in [0, 2] (1: as drawn by default; the
+        paper gives no strength).
     seed : int
         Seed of the whole data set, >= 0.
     """
@@ -245,6 +294,12 @@ class TwinConfig:
     shading: bool = _setting(True, "", "True or False", _check_bool)
     distorted: bool = _setting(True, "", "True or False", _check_bool)
     plants: str = _setting("flat", "", f"one of {PLANT_MODELS}", lambda v, n: check_choice(v, n, PLANT_MODELS))
+    weed_cover_basis: str = _setting("inter_row", "", f"one of {WEED_COVER_BASES}",
+                                     lambda v, n: check_choice(v, n, WEED_COVER_BASES))
+    vp_noise_dist: str = _setting("uniform", "", f"one of {YAW_DISTRIBUTIONS}",
+                                  lambda v, n: check_choice(v, n, YAW_DISTRIBUTIONS))
+    n_rows: int | None = _setting(None, "rows", "an even int >= 2, or None: rows everywhere", _optional(_check_n_rows))
+    shading_strength: float = _setting(1.0, "", "[0, 2]", lambda v, n: _check_in(v, n, 0.0, 2.0))
     seed: int = _setting(0, "", ">= 0", lambda v, n: check_int(v, n, 0))
 
     def __post_init__(self):
@@ -260,6 +315,23 @@ class TwinConfig:
                 for f in dataclasses.fields(cls)]
 
     @classmethod
+    def preset(cls, name: str, *, camera: Camera | None = None, values: dict | None = None) -> "TwinConfig":
+        """The twin settings of a named preset (:data:`PRESETS`).
+
+        ``"field"`` is the defaults (calibrated on real rows). ``"paper"`` is
+        the model of the paper's own twin: the twin settings of
+        :data:`PAPER_PRESET_FILE`, as identified there, or ``values`` (name ->
+        value, the file's names) in their place; ``camera`` (the paper's by
+        default) places the yaw's pivot. The preset's methods options and
+        sweep settings are read by :func:`rowlib.study.identify.preset_case`.
+        """
+        check_choice(name, "name", PRESETS)
+        if name == "field":
+            return cls()
+        settings = preset_twin_settings(paper_preset_values() if values is None else values, camera)
+        return cls.from_settings(**settings)
+
+    @classmethod
     def from_settings(cls, base: "TwinConfig | None" = None, **settings) -> "TwinConfig":
         """``base`` (the defaults when None) with ``settings`` replaced; an unknown name is refused by name."""
         names = {f.name for f in dataclasses.fields(cls)}
@@ -267,6 +339,77 @@ class TwinConfig:
         if unknown:
             raise TypeError(f"unknown twin setting(s) {unknown}; the settings are {sorted(names)}")
         return dataclasses.replace(cls() if base is None else base, **settings)
+
+
+def read_preset_file(path=None) -> list[dict]:
+    """The rows of the paper preset's file (:data:`PAPER_PRESET_FILE`), as dicts of text."""
+    import csv
+
+    path = Path(PAPER_PRESET_FILE if path is None else path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no twin preset file at path={str(path)!r}")
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def parse_preset_value(row: dict, text: str):
+    """One value of a preset row (``kind``, ``low``, ``high``, ``choices``) from its text, checked against its range."""
+    name, kind = row["name"], row["kind"]
+    if kind == "float":
+        value = check_finite(float(text), name)
+        low, high = float(row["low"]), float(row["high"])
+        if not low <= value <= high:
+            raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {name}={value!r}")
+        return value
+    choices = row["choices"].split(";")
+    check_choice(text, name, choices)
+    return text
+
+
+def paper_preset_values(path=None, column: str = "value") -> dict:
+    """The paper preset's values (``column="value"``, as identified) or the field twin's (``"field"``), by name."""
+    rows = read_preset_file(path)
+    empty = [row["name"] for row in rows if not row[column].strip()]
+    if empty:
+        raise ValueError(f"the paper preset is not identified yet (no {column} for {empty}); "
+                         f"run `make identify` (rowlib.study.identify)")
+    return {row["name"]: parse_preset_value(row, row[column].strip()) for row in rows}
+
+
+def pivot_for_fraction(camera: Camera, fraction: float):
+    """Ground distance (metres) of the point of the image's centre column at ``fraction`` of its height
+    from the bottom (0: bottom row, 0.5: the principal point, 1: top row), ideal lens; None at 0.5
+    (the twin's default pivot, the ground point at the image centre)."""
+    fraction = _check_in(fraction, "yaw_pivot_fraction", 0.0, 1.0)
+    if fraction == 0.5:
+        return None
+    h = camera.size[0]
+    v = (camera.cy + (0.5 - fraction) / 0.5 * (h - 1 - camera.cy) if fraction < 0.5
+         else camera.cy - (fraction - 0.5) / 0.5 * camera.cy)
+    return float(camera.image_to_ground(camera.cx, v, distorted=False)[1])
+
+
+def preset_twin_settings(values: dict, camera: Camera | None = None) -> dict:
+    """The :class:`TwinConfig` settings of the paper preset's ``values`` (the file's names)."""
+    camera = Camera.paper() if camera is None else camera
+    rows = {row["name"]: row for row in read_preset_file()}
+    unknown = sorted(set(values) - set(rows))
+    if unknown:
+        raise ValueError(f"unknown preset settings {unknown}; the preset's are {sorted(rows)}")
+    settings = {}
+    for name, value in values.items():
+        if rows[name]["target"] != "twin":
+            continue
+        if name == "weed_diameter_m":
+            low, high = (float(x) for x in str(value).split("-"))
+            settings[name] = (low, high)
+        elif name == "n_rows":
+            settings[name] = None if value == "none" else int(value)
+        elif name == "yaw_pivot_fraction":
+            settings["yaw_pivot_m"] = pivot_for_fraction(camera, value)
+        else:
+            settings[name] = value
+    return settings
 
 
 @lru_cache(maxsize=8)
@@ -419,7 +562,7 @@ class FieldTwin:
         index = check_int(index, "index", 0)
         rng = self.rng_for(offset_m, index)
 
-        yaw_deg = float(rng.uniform(-self.vp_noise_deg, self.vp_noise_deg)) if self.vp_noise_deg else 0.0
+        yaw_deg = self._draw_yaw_deg(rng)
         tan_yaw = math.tan(math.radians(yaw_deg))
 
         rgb = self._soil(rng)
@@ -428,17 +571,31 @@ class FieldTwin:
 
         plants, counts = self._plant_items(rng, offset_m, tan_yaw)
         placed = {}                      # the weeds' placements, computed once
-        weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row, placed)
+        weeds, weed_area, n_basis = self._weed_items(rng, offset_m, tan_yaw, inter_row, placed, plants=plants)
 
         rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng, placed)
 
-        n_inter = max(int(inter_row.sum()), 1)
         params = dict(
             seed=self.seed, index=int(index), yaw_deg=yaw_deg, n_plants=len(plants), **counts,
             n_weeds=len(weeds),
-            weed_cover=float(weed_area) / n_inter, shade=shade, flare=flare,
+            weed_cover=float(weed_area) / max(n_basis, 1), shade=shade, flare=flare,
         )
         return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
+
+    def _draw_yaw_deg(self, rng) -> float:
+        """The frame's yaw of the rows, degrees (``vp_noise_deg``, ``vp_noise_dist``)."""
+        if not self.vp_noise_deg:
+            return 0.0
+        if self.vp_noise_dist == "normal":
+            # "a noise of +-5 deg": the bound as two standard deviations, never beyond it
+            return float(np.clip(rng.normal(0.0, self.vp_noise_deg / 2), -self.vp_noise_deg, self.vp_noise_deg))
+        return float(rng.uniform(-self.vp_noise_deg, self.vp_noise_deg))
+
+    def _field_rows(self, kmax: int) -> range:
+        """The sowing lines k (line k at (k + 1/2) row spacings at offset 0) that the field holds, of -kmax..kmax-1."""
+        if self.n_rows is None:
+            return range(-kmax, kmax)
+        return range(max(-kmax, -self.n_rows // 2), min(kmax, self.n_rows // 2))
 
     def _inter_row(self, offset_m: float, tan_yaw: float) -> np.ndarray:
         """Canvas pixels whose ground point lies in the inter-row (weeds go where the crop is not).
@@ -452,7 +609,12 @@ class FieldTwin:
             dy = self._ground_Y - np.float32(self._pivot_y)
             row_x = row_x - np.float32(self.row_curvature_per_m) * dy * dy
         dist_row = self.crop.distance_to_rows_m(row_x)
-        return np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
+        inter = np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
+        if self.n_rows is not None:
+            # between the field's outermost sowing lines only (bare soil beyond them)
+            edge_m = (self.n_rows / 2 - 0.5) * self.crop.row_spacing_m
+            inter &= np.abs(row_x) < edge_m
+        return inter
 
     def _paint_view(self, rgb, items, rng, placed=None):
         """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
@@ -507,6 +669,11 @@ class FieldTwin:
         """
         from .drive import drive
 
+        unsupported = {name: getattr(self.config, name) for name in ("weed_cover_basis", "n_rows")
+                       if getattr(self.config, name) != TwinConfig.__dataclass_fields__[name].default}
+        if unsupported:
+            raise ValueError(f"the video twin draws its weeds in the inter-row of an unbounded field; "
+                             f"it does not take {unsupported}")
         return drive(self, lateral_m, speed_m_s, fps, seconds, **options)
 
     def crop_tint(self):
@@ -662,16 +829,17 @@ class FieldTwin:
         s, p = crop.row_spacing_m, crop.plant_spacing_m
         xs_all, ys_all = [], []
         n_missing = n_double = n_positions = 0
-        for k in range(-kmax, kmax):
+        field_rows = self._field_rows(kmax)
+        for k in field_rows:
             phase = rng.uniform(0, p)
             ys = np.arange(y0 + phase, y1, p)
             n = ys.size
             if n == 0:
                 continue
-            n_positions += n
             ys = ys + rng.normal(0, 0.12 * p, n)  # in-row dither
             xs = offset_m + (k + 0.5) * s + self._lateral_m(ys, tan_yaw) + rng.normal(0, self.plant_dither_m, n)
             keep = rng.random(n) >= self.missing
+            n_positions += n
             n_missing += int((~keep).sum())
             dbl = (rng.random(n) < self.double) & keep
             n_double += int(dbl.sum())
@@ -748,18 +916,41 @@ class FieldTwin:
                  float(h_px[i]), float(ut[i] - ub[i]), float(angle[i]), bool(flip[i]), tint[i], pivot)
                 for i in np.flatnonzero(ok)]
 
-    def _weed_items(self, rng, offset_m, tan_yaw, inter_row, placed=None):
-        """Weeds in the inter-row until they cover ``weed_cover`` of its pixels.
+    def _weed_items(self, rng, offset_m, tan_yaw, inter_row, placed=None, plants=()):
+        """Weeds in the inter-row until they cover ``weed_cover`` of the pixels of ``weed_cover_basis``.
 
         ``placed``, a dict, receives each weed's :meth:`_place` by ``id(item)``,
-        for :meth:`_paint_view` to paint it without warping it again.
+        for :meth:`_paint_view` to paint it without warping it again (and
+        each crop plant's of ``plants`` too, when the basis is the crop).
+
+        Returns
+        -------
+        items : list
+        area : int
+            Canvas pixels the weeds cover (in the inter-row for the
+            ``"inter_row"`` basis, on the ground otherwise).
+        n_basis : int
+            Canvas pixels of the basis: ``weed_cover`` of them is the target.
         """
         placed = {} if placed is None else placed
         target = self.weed_cover
-        if target <= 0:
-            return [], 0
         ch, cw = self._canvas_size
-        n_inter = int(inter_row.sum())
+        basis = self.weed_cover_basis
+        if basis == "inter_row":
+            count_in = inter_row
+            n_inter = int(inter_row.sum())
+        else:
+            count_in = np.isfinite(self._ground_Y)
+            if basis == "frame":
+                n_inter = int(count_in.sum())
+            else:       # the crop's pixels, as drawn (the crop is painted after and over the weeds)
+                crop_label = np.zeros((ch, cw), np.uint8)
+                n_inter = 0
+                for it in plants:
+                    placed[id(it)] = self._place(it, crop_label.shape)
+                    n_inter += self._paint(None, crop_label, it, placed[id(it)], count_in=count_in)
+        if target <= 0:
+            return [], 0, n_inter
         covered = np.zeros((ch, cw), np.uint8)
         s, wid = self.crop.row_spacing_m, self.crop.plant_width_m
         items = []
@@ -770,6 +961,8 @@ class FieldTwin:
             # across: anywhere in the inter-row band, measured from the row line
             across = rng.uniform(wid / 2, s - wid / 2, batch)
             rows = rng.integers(-6, 6, batch)
+            if self.n_rows is not None:      # the inter-rows of the field: between lines -n/2 .. n/2 - 1
+                rows = -(self.n_rows // 2) + np.mod(rows, self.n_rows - 1)
             xs = offset_m + rows * s + 0.5 * s + across + self._lateral_m(ys, tan_yaw)
             low, high = self.weed_diameter_m
             w_m = low + (high - low) * rng.random(batch) ** 2  # ground diameter of the weed, most of them small
@@ -777,16 +970,19 @@ class FieldTwin:
             aspect = np.array([self._weeds[i].aspect for i in idx])
             h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance
             new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
+            before = area
             for it in new:
                 placed[id(it)] = self._place(it, covered.shape)   # painted again, from here, in the view
-                area += self._paint(None, covered, it, placed[id(it)], count_in=inter_row)
+                area += self._paint(None, covered, it, placed[id(it)], count_in=count_in)
             items += new
             if area >= target * n_inter:
                 break
+            if basis != "inter_row" and area - before < 1e-3 * target * n_inter:
+                break       # the inter-row is full: the target of this basis is out of its reach
             # grow the batch as we learn how much one weed covers
             per_weed = max(area / max(len(items), 1), 1.0)
             batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
-        return items, area
+        return items, area, n_inter
 
     def _paint(self, rgb, label, item, placed=None, count_in=None) -> int:
         """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known).
@@ -860,7 +1056,11 @@ class FieldTwin:
             d = (xx - rng.uniform(0, cw)) * math.cos(ang) + (yy - rng.uniform(0, ch)) * math.sin(ang)
             edge = 0.5 * (1.0 + np.tanh(d / (2.0 * rng.uniform(3, 15))))  # soft edge, no overflow
             depth = rng.uniform(0.35, 0.6)
-            gain *= 1.0 - depth * edge
+            if self.shading_strength != 1.0:      # (an exact 1 keeps the default frames' bytes)
+                gain *= 1.0 - depth * self.shading_strength * edge
+                edge = edge * np.float32(self.shading_strength)     # the tint below follows the depth
+            else:
+                gain *= 1.0 - depth * edge
             # shade is lit by the blue sky: cooler
             cool = np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
             rgb *= cool
@@ -870,6 +1070,8 @@ class FieldTwin:
             yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
             r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / (rng.uniform(0.2, 0.5) * cw) ** 2
             add = rng.uniform(40, 90) * np.exp(-r2)
+            if self.shading_strength != 1.0:
+                add = add * self.shading_strength
             rgb += add[..., None]
         rgb *= gain[..., None]
         return shade, flare

@@ -1,0 +1,402 @@
+"""The paper's own twin, identified from part of its tables and judged on the rest (beyond the paper).
+
+The paper's Tables 1-8 measure the paper's own digital twin (section 2.4),
+whose choices its text leaves open: what the weed cover is a fraction of, how
+large the weeds are, how the plants are drawn, the yaw model, the lens, the
+shading, the region a histogram reads, the volume a template fills. The
+*paper preset* models that twin with a few global settings, each in the range
+the paper's words allow (``data/paper/twin_preset.csv``: range, field value,
+identified value, reason).
+
+System identification, not tuning:
+
+- the split of the paper's cells is pre-registered in ``data/paper/split.csv``
+  (committed before any search): *calibration* = the ``weed_5`` and
+  ``weed_60`` columns of Tables 1, 3, 5 and 7 (84 cells); *held-out* = the
+  ``weed_20`` and ``weed_40`` columns of those tables and every non-suspect
+  cell of Tables 2, 4, 6 and 8 (164 cells);
+- the objective (:func:`score_calibration`) reads the calibration cells only:
+  the share within the check's tolerances, ties broken by the mean normalised
+  error;
+- one joint search (:func:`run_search`, Optuna's TPE, seeded, resumable from
+  its own journal) over the 14 settings, the same for both crops, at a reduced
+  size; the best few trials are then confirmed at the check's size
+  (:func:`confirm`) and the best of them is written as the preset's value;
+- the held-out cells are read only by the report of the identified preset
+  (``make check``), never while searching.
+
+``python -m rowlib.study.identify search|confirm|status`` (``make identify``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..camera import PAPER_DIST, Camera
+from ..crop import Crop
+from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_value, preset_twin_settings, \
+    read_preset_file
+from .check import tolerance
+from .metrics import summarize
+from .paper import load_paper_tables
+from .results import REPO_ROOT, RESULTS_DIR, TABLES_DIR, atomic_write
+from .sweeps import Sweep, offsets_for, run_sweep_groups
+from .variants import VARIANTS
+from .whatif import Case, case_options
+
+__all__ = ["SPLIT", "ROLES", "load_split", "split_rule", "cells_of_role", "preset_space", "preset_case",
+           "calibration_sweeps", "score_cells", "score_calibration", "evaluate", "run_search", "confirm",
+           "SEARCH_TABLE", "SEARCH_DIR", "main"]
+
+#: The pre-registered split of the paper's counted cells (``table, crop, algorithm, variant, condition,
+#: metric, role``), committed before the first search.
+SPLIT = REPO_ROOT / "data" / "paper" / "split.csv"
+ROLES = ("calibration", "held_out")
+_CELL = ["table", "crop", "algorithm", "variant", "condition", "metric"]
+
+#: Every trial of the search: its settings and scores (written after each trial).
+SEARCH_TABLE = TABLES_DIR / "paper_twin_search.csv"
+#: The search's own storage (Optuna's journal) and the confirmation's rows, resumable.
+SEARCH_DIR = RESULTS_DIR / "identify"
+
+#: The calibration conditions: the sweeps a trial runs.
+CALIBRATION_CONDITIONS = ("weed_5", "weed_60")
+
+
+# ---------------------------------------------------------------------- the split
+def split_rule(paper: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The split as the issue words it, computed from the transcribed tables (the committed file must equal it)."""
+    paper = load_paper_tables() if paper is None else paper
+    cells = paper[(paper["table"] <= 8) & ~paper["suspect"]].copy()
+    calibration = cells["table"].isin([1, 3, 5, 7]) & cells["condition"].isin(CALIBRATION_CONDITIONS)
+    cells["role"] = np.where(calibration, "calibration", "held_out")
+    out = cells[_CELL + ["role"]].reset_index(drop=True)
+    out["table"] = out["table"].astype(int)
+    return out
+
+
+def load_split(path=SPLIT) -> pd.DataFrame:
+    """The committed split: one row per counted cell with its ``role`` (``calibration`` or ``held_out``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no split at path={str(path)!r}")
+    split = pd.read_csv(path, dtype=str, keep_default_na=False)
+    missing = sorted(set(_CELL + ["role"]) - set(split.columns))
+    if missing:
+        raise ValueError(f"{path}: missing columns {missing}")
+    bad = sorted(set(split["role"]) - set(ROLES))
+    if bad:
+        raise ValueError(f"{path}: unknown roles {bad}; the roles are {list(ROLES)}")
+    if split.duplicated(_CELL).any():
+        raise ValueError(f"{path}: a cell is listed twice")
+    split["table"] = split["table"].astype(int)
+    return split
+
+
+def cells_of_role(role: str, paper: pd.DataFrame | None = None, split: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The paper's cells (``load_paper_tables`` rows) of one role of the split, with their ``value``."""
+    if role not in ROLES:
+        raise ValueError(f"role must be one of {ROLES}, got role={role!r}")
+    paper = load_paper_tables() if paper is None else paper
+    split = load_split() if split is None else split
+    keys = split.loc[split["role"] == role, _CELL]
+    return paper.merge(keys, on=_CELL, how="inner")
+
+
+# ---------------------------------------------------------------------- the space and the preset
+def preset_space(path=None) -> list[dict]:
+    """The preset's settings: ``name, target, kind, low, high, choices, field, value, reason`` (text)."""
+    return read_preset_file(path)
+
+
+def preset_case(values: dict, camera: Camera | None = None) -> Case:
+    """The :class:`~rowlib.study.whatif.Case` that runs the tables under the preset ``values`` (the file's names).
+
+    The twin settings go to the twin; ``plant_fill`` scales the twin's plants
+    only (the methods keep the crop's nominal volume) and ``lens_k1`` the lens
+    of camera and methods alike (a known lens, section 2.3.3); the methods'
+    options (``hist_window``, ``hist_estimator``, ``template_height_factor``)
+    go to the table variants, so that a method still sees only the camera,
+    the crop and its options.
+    """
+    camera = Camera.paper() if camera is None else camera
+    twin = preset_twin_settings(values, camera)
+    sweep = {}
+    if values["plant_fill"] != 1.0:
+        sweep["twin_plant_scale"] = float(values["plant_fill"])
+    if values["lens_k1"] != PAPER_DIST[0]:
+        sweep["lens_dist"] = (float(values["lens_k1"]),) + tuple(PAPER_DIST[1:])
+    variants = {}
+    hist, hists = {}, {}
+    if values["hist_window"] != "image":
+        hist["window"] = values["hist_window"]
+    if values["hist_estimator"] == "ours":
+        hist["peak"] = "fundamental"
+        hists |= dict(peak="fundamental", average="circular")
+    if hist:
+        variants["Hist"] = hist
+    if hists:
+        variants["Hists"] = hists
+    if values["template_height_factor"] != 1.0:
+        variants["Pattern"] = {"plant_height_factor": float(values["template_height_factor"])}
+    return Case(dict(values), twin=twin, sweep=sweep, variants=variants)
+
+
+def calibration_sweeps(values: dict, *, per_offset: int, step_m: float, seed: int = 0,
+                       conditions=CALIBRATION_CONDITIONS) -> list:
+    """The sweeps of one trial: both crops at the calibration conditions, under the preset ``values``."""
+    options = case_options(preset_case(values))
+    options["twin"] = {k: v for k, v in options.get("twin", {}).items()}
+    return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed,
+                  **options)
+            for crop in ("maize", "soybean") for cond in conditions]
+
+
+# ---------------------------------------------------------------------- the objective
+def score_cells(summary: pd.DataFrame, cells: pd.DataFrame) -> dict:
+    """Of the paper's ``cells``: how many the ``summary`` reproduces within the check's tolerances.
+
+    Returns ``n_cells``, ``n_within``, ``share``, ``mean_norm_error`` (the mean
+    over the cells of |ours - paper| / tolerance, a missing value counting 10)
+    and ``objective`` = ``n_within + 1 / (1 + mean_norm_error)``: the count
+    first, the error only to break its ties.
+    """
+    errors, within = [], 0
+    for cell in cells.itertuples(index=False):
+        key = (cell.crop, cell.condition, cell.algorithm, cell.variant)
+        ours = float(summary.loc[key, cell.metric]) if key in summary.index else math.nan
+        tol = tolerance(cell.metric, cell.value)
+        err = abs(ours - cell.value) / tol if math.isfinite(ours) else 10.0
+        errors.append(min(err, 10.0))
+        within += bool(err <= 1.0)
+    n = len(errors)
+    mean_err = float(np.mean(errors)) if n else math.nan
+    return dict(n_cells=n, n_within=int(within), share=within / n if n else math.nan, mean_norm_error=mean_err,
+                objective=within + 1.0 / (1.0 + mean_err) if n else math.nan)
+
+
+def score_calibration(summary: pd.DataFrame, paper: pd.DataFrame | None = None,
+                      split: pd.DataFrame | None = None) -> dict:
+    """The search's objective: :func:`score_cells` on the calibration cells only (no held-out value is read)."""
+    return score_cells(summary, cells_of_role("calibration", paper, split))
+
+
+def evaluate(values: dict, *, per_offset: int, step_m: float, seed: int = 0, executor=None, workers=None,
+             progress: bool = False) -> pd.DataFrame:
+    """The summary (index crop, condition, algorithm, variant) of one trial's calibration sweeps."""
+    sweeps = calibration_sweeps(values, per_offset=per_offset, step_m=step_m, seed=seed)
+    (rows,) = run_sweep_groups([sweeps], executor=executor, workers=workers, progress=progress)
+    return summarize(rows.drop(columns="options"))
+
+
+# ---------------------------------------------------------------------- the search
+def _suggest(trial, space) -> dict:
+    values = {}
+    for row in space:
+        if row["kind"] == "float":
+            values[row["name"]] = trial.suggest_float(row["name"], float(row["low"]), float(row["high"]))
+        else:
+            values[row["name"]] = trial.suggest_categorical(row["name"], row["choices"].split(";"))
+    return values
+
+
+def _field_values(space) -> dict:
+    return {row["name"]: parse_preset_value(row, row["field"]) for row in space}
+
+
+def _journal(folder: Path):
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    folder.mkdir(parents=True, exist_ok=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return JournalStorage(JournalFileBackend(str(folder / "search.journal")))
+
+
+def _trials_table(study) -> pd.DataFrame:
+    rows = []
+    for t in study.trials:
+        if t.state.name != "COMPLETE":
+            continue
+        rows.append(dict(trial=t.number, **t.params, **t.user_attrs))
+    return pd.DataFrame(rows)
+
+
+def run_search(n_trials: int = 300, *, folder=SEARCH_DIR, table=SEARCH_TABLE, seed: int = 0, per_offset: int = 6,
+               step_m: float = 0.04, workers=None, objective=None, progress: bool = True,
+               study_name: str = "paper_twin") -> pd.DataFrame:
+    """One joint, seeded, resumable search over the preset's settings; returns every trial's row.
+
+    Trial 0 is the field twin's values (the start the paper's words do not
+    move); the others are drawn by TPE. Each trial's sampler is seeded with
+    ``seed + trial number``, so that a search resumed from its journal
+    proposes what an uninterrupted one would. ``objective`` (values -> score
+    dict of :func:`score_cells`) replaces the twin's evaluation, for tests.
+    After each trial its settings and scores are written to ``table``
+    (through a temporary file).
+    """
+    import optuna
+
+    space = preset_space()
+    storage = _journal(Path(folder))
+    study = optuna.create_study(storage=storage, study_name=study_name, direction="maximize", load_if_exists=True)
+    own_pool = None
+    if objective is None:
+        from concurrent.futures import ProcessPoolExecutor
+        import multiprocessing
+        import os
+
+        from .sweeps import _init_worker
+
+        n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
+        own_pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_init_worker,
+                                       mp_context=multiprocessing.get_context("forkserver"))
+        paper, split = load_paper_tables(), load_split()
+
+        def objective(values):
+            summary = evaluate(values, per_offset=per_offset, step_m=step_m, seed=seed, executor=own_pool)
+            return score_calibration(summary, paper, split)
+
+    def wrapped(trial):
+        values = _suggest(trial, space)
+        t0 = time.perf_counter()
+        scores = objective(values)
+        for key, value in scores.items():
+            trial.set_user_attr(key, value)
+        trial.set_user_attr("seconds", round(time.perf_counter() - t0, 1))
+        return scores["objective"]
+
+    bar = None
+    done = len([t for t in study.trials if t.state.name == "COMPLETE"])
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_trials, initial=min(done, n_trials), desc="paper twin search", unit="trial")
+    try:
+        while done < n_trials:
+            # a trial that an interruption left running is failed, then run again with its own seed
+            for t in study.trials:
+                if t.state.name == "RUNNING":
+                    study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+            number = len(study.trials)
+            with warnings.catch_warnings():       # multivariate TPE is "experimental" in Optuna's words
+                warnings.simplefilter("ignore")
+                study.sampler = optuna.samplers.TPESampler(seed=seed + number, n_startup_trials=20,
+                                                           multivariate=True, group=True)
+            if done == 0 and not study.trials:
+                study.enqueue_trial(_field_values(space))
+            study.optimize(wrapped, n_trials=1, catch=())
+            done = len([t for t in study.trials if t.state.name == "COMPLETE"])
+            rows = _trials_table(study)
+            atomic_write(Path(table), lambda p: rows.to_csv(p, index=False, lineterminator="\n", float_format="%.6g"))
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(best=f"{study.best_value:.2f}")
+    finally:
+        if bar is not None:
+            bar.close()
+        if own_pool is not None:
+            own_pool.shutdown()
+    return _trials_table(study)
+
+
+def _values_of_row(row, space) -> dict:
+    return {r["name"]: parse_preset_value(r, str(row[r["name"]])) if r["kind"] != "float"
+            else parse_preset_value(r, repr(float(row[r["name"]]))) for r in space}
+
+
+def confirm(top: int = 5, *, table=SEARCH_TABLE, folder=SEARCH_DIR, per_offset: int = 12, step_m: float = 0.02,
+            seed: int = 0, workers=None, write_preset: bool = True, progress: bool = True) -> pd.DataFrame:
+    """The best ``top`` trials of the search re-run at the check's size on the calibration cells.
+
+    The best of them on the same objective (calibration cells only) becomes
+    the preset's ``value`` in :data:`~rowlib.twin.field.PAPER_PRESET_FILE`
+    when ``write_preset``. Each confirmed trial's row is kept in
+    ``folder/confirm.csv``, so an interrupted confirmation resumes.
+    """
+    space = preset_space()
+    trials = pd.read_csv(table, keep_default_na=False)
+    best = trials.sort_values(["objective", "trial"], ascending=[False, True]).head(top)
+    out_path = Path(folder) / "confirm.csv"
+    done = pd.read_csv(out_path, keep_default_na=False) if out_path.is_file() else pd.DataFrame()
+    paper, split = load_paper_tables(), load_split()
+    rows = [] if done.empty else done.to_dict("records")
+    for row in best.itertuples(index=False):
+        row = row._asdict()
+        if any(r["trial"] == row["trial"] for r in rows):
+            continue
+        values = _values_of_row(row, space)
+        summary = evaluate(values, per_offset=per_offset, step_m=step_m, seed=seed, workers=workers,
+                           progress=progress)
+        scores = score_calibration(summary, paper, split)
+        rows.append(dict(trial=row["trial"], **values, **scores))
+        frame = pd.DataFrame(rows)
+        atomic_write(out_path, lambda p: frame.to_csv(p, index=False, lineterminator="\n", float_format="%.6g"))
+    result = pd.DataFrame(rows).sort_values(["objective", "trial"], ascending=[False, True])
+    if write_preset and len(result):
+        write_preset_values(_values_of_row(result.iloc[0], space))
+    return result
+
+
+def write_preset_values(values: dict, path=None) -> None:
+    """Write ``values`` (name -> value) as the ``value`` column of the preset file (through a temporary file)."""
+    path = Path(PAPER_PRESET_FILE if path is None else path)
+    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    space = {row["name"]: row for row in read_preset_file(path)}
+    unknown = sorted(set(values) - set(space))
+    if unknown or len(values) != len(space):
+        raise ValueError(f"values must name every preset setting once; unknown {unknown}, "
+                         f"missing {sorted(set(space) - set(values))}")
+    table["value"] = [f"{values[n]:.4g}" if space[n]["kind"] == "float" else str(values[n]) for n in table["name"]]
+    for name in table["name"]:       # every written value is within its range
+        parse_preset_value(space[name], table.loc[table["name"] == name, "value"].item())
+    atomic_write(path, lambda p: table.to_csv(p, index=False, lineterminator="\n"))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rowlib.study.identify", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("search", help="the joint search (resumable: run it again to go on)")
+    s.add_argument("--trials", type=int, default=300, help="total trials (default 300)")
+    s.add_argument("--per-offset", type=int, default=6, help="frames per displacement in a trial (default 6)")
+    s.add_argument("--step-m", type=float, default=0.04, help="displacement step of a trial, metres (default 0.04)")
+    s.add_argument("--workers", type=int, default=None)
+    c = sub.add_parser("confirm", help="the best trials at the check's size; the best becomes the preset")
+    c.add_argument("--top", type=int, default=5)
+    c.add_argument("--workers", type=int, default=None)
+    sub.add_parser("status", help="how far the search is")
+    args = parser.parse_args(argv)
+    if args.command == "search":
+        if args.trials < 1 or args.per_offset < 2 or not args.step_m > 0:
+            parser.error("--trials must be >= 1, --per-offset >= 2 and --step-m > 0")
+        rows = run_search(args.trials, per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
+                          progress=True)
+        best = rows.sort_values("objective", ascending=False).iloc[0]
+        print(f"{len(rows)} trials; best trial {int(best['trial'])}: {int(best['n_within'])} of "
+              f"{int(best['n_cells'])} calibration cells within tolerance; {SEARCH_TABLE}")
+        return 0
+    if args.command == "confirm":
+        result = confirm(args.top, workers=args.workers)
+        print(result[["trial", "n_within", "n_cells", "share", "mean_norm_error"]].to_string(index=False))
+        print(f"preset written: {PAPER_PRESET_FILE}")
+        return 0
+    if not SEARCH_TABLE.is_file():
+        print("no search yet")
+        return 0
+    rows = pd.read_csv(SEARCH_TABLE)
+    print(f"{len(rows)} trials; best objective {rows['objective'].max():.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
