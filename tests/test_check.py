@@ -170,3 +170,32 @@ def test_a_bad_list_is_refused(tmp_path, text, match):
     with pytest.raises(FileNotFoundError, match="no deviations list"):
         load_deviations(tmp_path / "none.csv")
     assert DEVIATIONS.name == "deviations.csv"
+
+
+def test_the_report_gives_each_cell_its_role_in_the_split():
+    report, verdict = check_report(paper_as_summary())
+    cells = report[report["table"] != "claim"]
+    assert (cells["role"] == "calibration").sum() == verdict["calibration_cells"] == 84
+    assert (cells["role"] == "held_out").sum() == verdict["held_out_cells"] == 164
+    assert (cells["role"] == "uncounted").sum() == cells["suspect"].sum() == 46
+    assert verdict["calibration_share"] == 1.0
+    # (the fixture's soybean missing-plant series is the weed series shifted, not Table 4: not all held-out cells pass)
+    assert verdict["held_out_within"] >= 160
+    # a miss in a held-out cell moves the held-out share only
+    summary = paper_as_summary()
+    summary.loc[("maize", "weed_20", "Hist", "No Dist."), "precision_mm"] = 500.0
+    _, moved = check_report(summary)
+    assert moved["calibration_share"] == 1.0 and moved["held_out_within"] == verdict["held_out_within"] - 1
+
+
+def test_presets_table_puts_the_presets_side_by_side():
+    ours, _ = check_report(paper_as_summary())
+    other, _ = check_report(paper_as_summary(scale_precision=3.0))
+    from rowlib.study.check import presets_table
+
+    table = presets_table({"paper": ours, "field": other})
+    assert len(table) == len(ours)
+    row = table[(table["table"] == "1") & (table["condition"] == "weed_5") & (table["variant"] == "All Lines")
+                & (table["metric"] == "precision_mm")].iloc[0]
+    assert row["paper"] == row["paper_preset"] == 18.0 and row["field_preset"] == 54.0
+    assert row["paper_ok"] and not row["field_ok"] and row["role"] == "calibration"

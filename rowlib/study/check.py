@@ -54,10 +54,12 @@ from ..crop import Crop
 from .sweeps import SERIES, Sweep, offsets_for, run_sweeps
 from .metrics import summarize
 from .paper import load_paper_tables
-from .results import RESULTS_DIR, save_table
+from .._validate import check_choice
+from ..twin.field import PRESETS, paper_preset_values
+from .results import RESULTS_DIR, TABLES_DIR, atomic_write, save_table
 from .variants import ORDER
 
-__all__ = ["TABLE_SPECS", "paper_sweeps", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
+__all__ = ["TABLE_SPECS", "paper_sweeps", "preset_options", "presets_table", "cell_roles", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
            "check_report", "main", "PASS_FRACTION", "DEVIATIONS", "load_deviations",
            "compare_with_deviations"]
 
@@ -215,15 +217,40 @@ def evaluate_claims(summary: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def check_report(summary: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
-    """The report rows (cells then claims) and the verdict."""
+def cell_roles(cells: pd.DataFrame, split: pd.DataFrame | None = None) -> pd.Series:
+    """Each cell's role in the pre-registered split (``data/paper/split.csv``): ``calibration``, ``held_out``,
+    or ``uncounted`` (a suspect cell, which the split does not list)."""
+    from .identify import load_split     # identify builds on the check's tolerances
+
+    split = load_split() if split is None else split
+    key = ["table", "algorithm", "variant", "condition", "metric"]
+    roles = {tuple(str(v) for v in row[:-1]): row[-1] for row in split[key + ["role"]].itertuples(index=False)}
+    return pd.Series([roles.get(tuple(str(v) for v in row), "uncounted") for row in cells[key].itertuples(index=False)],
+                     index=cells.index, name="role")
+
+
+def check_report(summary: pd.DataFrame, split: pd.DataFrame | None = None) -> tuple[pd.DataFrame, dict]:
+    """The report rows (cells then claims, each cell with its ``role`` in the split) and the verdict.
+
+    The verdict holds the share of the counted cells of Tables 1-3, 5-7
+    within tolerance (``fraction_within_tolerance``, the paper's target), the
+    shares of the split's ``calibration`` and ``held_out`` cells
+    (``calibration_share``, ``held_out_share``, with their counts) and the
+    claims.
+    """
     cells = compare_with_paper(summary)
-    claims = evaluate_claims(summary)
+    cells["role"] = cell_roles(cells, split)
+    claims = evaluate_claims(summary).assign(role="claim")
     counted = cells[cells["table"].astype(int).isin(COUNTED_TABLES) & ~cells["suspect"]]
     fraction = float(counted["ok"].mean()) if len(counted) else 0.0
     per_table = counted.groupby("table")["ok"].mean().to_dict()
     verdict = dict(fraction_within_tolerance=fraction, per_table=per_table, claims_failed=int((~claims["ok"]).sum()),
                    passed=bool(fraction >= PASS_FRACTION and claims["ok"].all()))
+    for role in ("calibration", "held_out"):
+        of_role = cells[cells["role"] == role]
+        verdict[f"{role}_cells"] = int(len(of_role))
+        verdict[f"{role}_within"] = int(of_role["ok"].sum())
+        verdict[f"{role}_share"] = float(of_role["ok"].mean()) if len(of_role) else float("nan")
     report = pd.concat([cells, claims], ignore_index=True)
     return report, verdict
 
@@ -284,6 +311,29 @@ def compare_with_deviations(report: pd.DataFrame, deviations: pd.DataFrame) -> p
                         columns=["kind", *_DEVIATION_KEY, "detail"])
 
 
+def preset_options(preset: str) -> dict:
+    """Keyword arguments of :func:`paper_sweeps` that run the tables on a twin preset (``field``: none)."""
+    check_choice(preset, "preset", PRESETS)
+    if preset == "field":
+        return {}
+    from .identify import preset_case     # identify builds on the check's tolerances
+    from .whatif import case_options
+
+    return case_options(preset_case(paper_preset_values()))
+
+
+def presets_table(reports: dict) -> pd.DataFrame:
+    """One row per cell and claim: the paper's value and each preset's (``reports``: preset -> report of
+    :func:`check_report`), with whether each is within tolerance."""
+    key = ["table", "crop", "algorithm", "variant", "condition", "metric"]
+    out = None
+    for preset, report in reports.items():
+        part = report[key + ["role", "paper", "reproduced", "ok"]].rename(
+            columns={"reproduced": f"{preset}_preset", "ok": f"{preset}_ok"})
+        out = part if out is None else out.merge(part.drop(columns=["role", "paper"]), on=key, how="outer", sort=False)
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.study.check", description=__doc__.split("\n\n")[0])
     parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (paper: 50)")
@@ -293,30 +343,54 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(RESULTS_DIR / "check"), help="folder of report.csv")
     parser.add_argument("--deviations", default=str(DEVIATIONS),
                         help="the listed deviations with their causes (default: data/paper/deviations.csv)")
+    parser.add_argument("--preset", choices=PRESETS, default="field",
+                        help="the twin: 'field' (calibrated on real rows, the default) or 'paper' (the paper's twin, "
+                             "identified on the calibration cells by make identify)")
+    parser.add_argument("--beside", choices=PRESETS, default=None,
+                        help="also reproduce the tables on this preset, as a report beside the check (it does not "
+                             "change the exit status), and write both to --presets-table")
+    parser.add_argument("--presets-table", default=str(TABLES_DIR / "twin_presets.csv"),
+                        help="where --beside writes the cells of both presets (default: "
+                             "results/tables/twin_presets.csv)")
     args = parser.parse_args(argv)
     try:   # every option checked before anything runs (exit status 1 means that the check failed)
-        paper_sweeps(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed)
+        options = preset_options(args.preset)
+        beside = None if args.beside is None else preset_options(args.beside)
+        paper_sweeps(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed, **options)
         deviations = load_deviations(args.deviations)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
-                                workers=args.workers, progress=sys.stderr.isatty())
+                                workers=args.workers, progress=sys.stderr.isatty(), **options)
     report, verdict = check_report(summary)
     save_table(report, "report", folder=args.out, index=False)
     save_table(summary, "summary", folder=args.out)
     counted = report[(report["table"] != "claim")]
-    print(f"reproduction check: {len(counted)} cells, per-offset {args.per_offset}, step {args.step_m} m, "
-          f"{time.perf_counter() - t0:.0f} s")
+    print(f"reproduction check on the {args.preset} preset: {len(counted)} cells, per-offset {args.per_offset}, "
+          f"step {args.step_m} m, {time.perf_counter() - t0:.0f} s")
     for table, frac in sorted(verdict["per_table"].items(), key=lambda kv: int(kv[0])):
         print(f"  Table {table}: {frac:.0%} of the non-suspect cells within tolerance")
     print(f"  Tables 1-3, 5-7: {verdict['fraction_within_tolerance']:.0%} within tolerance "
           f"(need {PASS_FRACTION:.0%})")
+    for role in ("calibration", "held_out"):
+        print(f"  {role.replace('_', '-')} cells: {verdict[f'{role}_within']} of {verdict[f'{role}_cells']} "
+              f"({verdict[f'{role}_share']:.0%}) within tolerance")
     for claim in report[report["table"] == "claim"].itertuples():
         print(f"  claim {claim.algorithm}: {'holds' if claim.ok else 'FAILS'} ({claim.reason})")
     print(f"report: {args.out}/report.csv")
     print(f"target (80 % of the cells and every claim): {'reached' if verdict['passed'] else 'not reached'}")
+    if beside is not None:
+        other = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
+                                  workers=args.workers, progress=sys.stderr.isatty(), **beside)
+        other_report, other_verdict = check_report(other)
+        table = presets_table({args.preset: report, args.beside: other_report})
+        atomic_write(Path(args.presets_table),
+                     lambda p: table.to_csv(p, index=False, lineterminator="\n", float_format="%.6g"))
+        print(f"beside it, the {args.beside} preset (a report): calibration {other_verdict['calibration_share']:.0%}, "
+              f"held-out {other_verdict['held_out_share']:.0%}, {6 - other_verdict['claims_failed']} of 6 claims; "
+              f"{args.presets_table}")
     problems = compare_with_deviations(report, deviations)
     save_table(problems, "deviation_problems", folder=args.out, index=False)
     listed = len(deviations)
