@@ -173,3 +173,16 @@ def test_written_preset_values_read_back(tmp_path):
     assert paper_preset_values(path) == values
     with pytest.raises(ValueError, match="every preset setting"):
         identify.write_preset_values({"plants": "flat"}, path)
+
+
+def test_history_and_importances_read_the_search(tmp_path):
+    paper, split = load_paper_tables(), identify.load_split()
+    identify.run_search(12, folder=tmp_path, table=tmp_path / "trials.csv", progress=False,
+                        objective=lambda values: identify.score_calibration(_fake_summary(values), paper, split))
+    history = identify.search_history(tmp_path / "trials.csv")
+    assert history["trial"].tolist() == list(range(12))
+    assert (history["best_within"].diff().dropna() >= 0).all()
+    assert history["best_within"].iloc[-1] == history["n_within"].max()
+    importances = identify.search_importances(tmp_path)
+    assert set(importances["setting"]) <= {row["name"] for row in identify.preset_space()}
+    assert importances["importance"].sum() == pytest.approx(1.0)

@@ -55,7 +55,8 @@ from .whatif import Case, case_options
 
 __all__ = ["SPLIT", "ROLES", "load_split", "split_rule", "cells_of_role", "preset_space", "preset_case",
            "calibration_sweeps", "score_cells", "score_calibration", "evaluate", "run_search", "confirm",
-           "SEARCH_TABLE", "SEARCH_DIR", "main"]
+           "SEARCH_TABLE", "SEARCH_DIR", "load_study", "search_history", "search_importances",
+           "write_preset_values", "main"]
 
 #: The pre-registered split of the paper's counted cells (``table, crop, algorithm, variant, condition,
 #: metric, role``), committed before the first search.
@@ -308,6 +309,36 @@ def run_search(n_trials: int = 300, *, folder=SEARCH_DIR, table=SEARCH_TABLE, se
         if own_pool is not None:
             own_pool.shutdown()
     return _trials_table(study)
+
+
+def load_study(folder=SEARCH_DIR, study_name: str = "paper_twin"):
+    """The search's Optuna study, read from its journal in ``folder``."""
+    import optuna
+
+    path = Path(folder) / "search.journal"
+    if not path.is_file():
+        raise FileNotFoundError(f"no search journal at path={str(path)!r}; run `make identify`")
+    return optuna.load_study(study_name=study_name, storage=_journal(Path(folder)))
+
+
+def search_history(table=SEARCH_TABLE) -> pd.DataFrame:
+    """Each trial's calibration cells within tolerance and the best so far (``trial, n_within, best_within,
+    mean_norm_error, seconds``), from the search's table."""
+    trials = pd.read_csv(table, keep_default_na=False).sort_values("trial")
+    out = trials[["trial", "n_within", "n_cells", "mean_norm_error", "seconds"]].copy()
+    out["best_within"] = out["n_within"].cummax()
+    return out.reset_index(drop=True)
+
+
+def search_importances(folder=SEARCH_DIR) -> pd.DataFrame:
+    """How much each setting decides whether a trial lands among the best, by Optuna's PED-ANOVA
+    (numpy only; fANOVA would need scikit-learn): ``setting, importance`` (summing to 1), most important first."""
+    import optuna
+    from optuna.importance import PedAnovaImportanceEvaluator
+
+    study = load_study(folder)
+    importances = optuna.importance.get_param_importances(study, evaluator=PedAnovaImportanceEvaluator())
+    return pd.DataFrame({"setting": list(importances), "importance": list(importances.values())})
 
 
 def _values_of_row(row, space) -> dict:
