@@ -186,3 +186,25 @@ def test_history_and_importances_read_the_search(tmp_path):
     importances = identify.search_importances(tmp_path)
     assert set(importances["setting"]) <= {row["name"] for row in identify.preset_space()}
     assert importances["importance"].sum() == pytest.approx(1.0)
+
+
+def test_a_trial_cut_off_is_proposed_again_as_it_was(tmp_path):
+    paper, split = load_paper_tables(), identify.load_split()
+    calls = []
+
+    def objective(values):
+        calls.append(values)
+        if len(calls) == 3:
+            raise KeyboardInterrupt       # the session ends during the third trial
+        return identify.score_calibration(_fake_summary(values), paper, split)
+
+    with pytest.raises(KeyboardInterrupt):
+        identify.run_search(4, folder=tmp_path / "cut", table=tmp_path / "cut.csv", progress=False,
+                            objective=objective)
+    resumed = identify.run_search(4, folder=tmp_path / "cut", table=tmp_path / "cut.csv", progress=False,
+                                  objective=objective)
+    assert calls[3] == calls[2]          # the trial cut off, proposed again
+    whole = identify.run_search(4, folder=tmp_path / "whole", table=tmp_path / "whole.csv", progress=False,
+                                objective=lambda v: identify.score_calibration(_fake_summary(v), paper, split))
+    columns = [c for c in whole.columns if c not in ("seconds", "trial")]
+    pd.testing.assert_frame_equal(whole[columns].reset_index(drop=True), resumed[columns].reset_index(drop=True))

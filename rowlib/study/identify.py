@@ -240,8 +240,9 @@ def run_search(n_trials: int = 300, *, folder=SEARCH_DIR, table=SEARCH_TABLE, se
 
     Trial 0 is the field twin's values (the start the paper's words do not
     move); the others are drawn by TPE. Each trial's sampler is seeded with
-    ``seed + trial number``, so that a search resumed from its journal
-    proposes what an uninterrupted one would. ``objective`` (values -> score
+    ``seed`` plus the number of trials completed before it, so that a search
+    resumed from its journal, even after a trial was cut off, proposes what
+    an uninterrupted one would. ``objective`` (values -> score
     dict of :func:`score_cells`) replaces the twin's evaluation, for tests.
     After each trial its settings and scores are written to ``table``
     (through a temporary file).
@@ -289,10 +290,10 @@ def run_search(n_trials: int = 300, *, folder=SEARCH_DIR, table=SEARCH_TABLE, se
             for t in study.trials:
                 if t.state.name == "RUNNING":
                     study.tell(t.number, state=optuna.trial.TrialState.FAIL)
-            number = len(study.trials)
+            # seeded by the number of trials done, so that a trial cut off is proposed again as it was
             with warnings.catch_warnings():       # multivariate TPE is "experimental" in Optuna's words
                 warnings.simplefilter("ignore")
-                study.sampler = optuna.samplers.TPESampler(seed=seed + number, n_startup_trials=20,
+                study.sampler = optuna.samplers.TPESampler(seed=seed + done, n_startup_trials=20,
                                                            multivariate=True, group=True)
             if done == 0 and not study.trials:
                 study.enqueue_trial(_field_values(space))

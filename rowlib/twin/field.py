@@ -977,7 +977,7 @@ class FieldTwin:
             items += new
             if area >= target * n_inter:
                 break
-            if basis != "inter_row" and area - before < 1e-3 * target * n_inter:
+            if basis != "inter_row" and area - before < 0.01 * target * n_inter:
                 break       # the inter-row is full: the target of this basis is out of its reach
             # grow the batch as we learn how much one weed covers
             per_weed = max(area / max(len(items), 1), 1.0)
