@@ -112,6 +112,13 @@ DESCRIPTIONS = [
     ("tables/beyond_plant_size.csv", "make whatif (09_open_choices)", "the reduced check with smaller and larger plants"),
     ("tables/beyond_plant_model.csv", "make whatif (09_open_choices)",
      "the reduced check with the twin's plants standing or seen from above"),
+    # the paper's twin identified (make identify) and judged (make check)
+    ("tables/paper_twin_search.csv", "make identify",
+     "every trial of the paper twin's search: its 14 settings and its calibration cells within tolerance"),
+    ("identify/search.journal", "make identify", "the search's Optuna journal (make identify resumes from it)"),
+    ("identify/confirm.csv", "make identify", "the search's best trials re-run at the check's size on the calibration cells"),
+    ("tables/twin_presets.csv", "make check",
+     "every cell of Tables 1-8: the paper's value, the paper preset's and the field preset's, with the cell's role"),
     ("tables/closed_loop_tracking.csv", "10_closed_loop", "section 3.6: tools' RMS error by crop, weeds, missing, variant"),
     ("tables/closed_loop_delays.csv", "10_closed_loop", "section 3.6: half-step lag of each controller variant"),
     ("tables/closed_loop_filter_lags.csv", "10_closed_loop", "section 3.6: step and ramp lags of the filters alone"),
@@ -200,6 +207,7 @@ FOLDERS = {
     "notebooks/": "the executed notebooks",
     "08_real_images/": "notebook 08's tables and figures on the CRBD benchmark (its out_dir)",
     "09_open_choices/": "notebook 09's what-if tables at its own small size (its tables_dir; make figures)",
+    "identify/": "the paper twin's search, resumable (make identify)",
 }
 
 #: The paper's claims (:func:`rowlib.study.check.evaluate_claims`), in words.
