@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .pattern import CONTRAST_TOLERANCE as _CONTRAST_TOLERANCE   # a numba global: frozen at compile time
+
 try:  # numba is optional: the numpy engine of rowlib._fast needs none of this
     from numba import njit, uint64
     HAVE_NUMBA = True
@@ -207,15 +209,26 @@ if HAVE_NUMBA:
 
     @njit(**_JIT)
     def _offset_confidence(scores, offsets, uniform, n_banks):
-        # PatternMatcher._from_scores: the bank whose best score is highest (best_bank, the first
-        # on a tie, as numpy.argmax), in it the first best offset, the parabola through it and its
-        # neighbours where the steps are uniform, and Eq. (2)
+        # PatternMatcher._from_scores: the bank of choose_bank (of those whose contrast, best minus worst
+        # score, is within tolerance of the largest, the best score; the first on a tie, as numpy.argmax),
+        # in it the first best offset, the parabola through it and its neighbours where the steps are
+        # uniform, and Eq. (2)
         n = offsets.shape[0]
-        bank, top = 0, scores[0]
-        for b in range(n_banks):
-            for j in range(b * n, (b + 1) * n):
-                if scores[j] > top:
-                    bank, top = b, scores[j]
+        bank = 0
+        if n_banks > 1:
+            his = np.empty(n_banks, np.float64)
+            contrasts = np.empty(n_banks, np.float64)
+            for b in range(n_banks):
+                hi_b, lo_b = scores[b * n], scores[b * n]
+                for j in range(b * n, (b + 1) * n):
+                    hi_b = max(hi_b, scores[j])
+                    lo_b = min(lo_b, scores[j])
+                his[b], contrasts[b] = np.float64(hi_b), np.float64(hi_b - lo_b)
+            level = (1.0 - _CONTRAST_TOLERANCE) * contrasts.max()
+            top = -np.inf
+            for b in range(n_banks):
+                if contrasts[b] >= level and his[b] > top:
+                    bank, top = b, his[b]
         s = scores[bank * n:(bank + 1) * n]
         k, lo = 0, s[0]
         for j in range(n):

@@ -43,6 +43,9 @@ PAPER_DIST = (-0.25, 0.05, 0.0, 0.0, 0.0)
 #: is a telescope, above 170 no pinhole model with a polynomial lens holds.
 FOV_RANGE_DEG = (5.0, 170.0)
 
+#: Lengths of the distortion vectors OpenCV defines (calib3d: k1 k2 p1 p2 [k3 [k4 k5 k6 [s1-s4 [tx ty]]]]).
+_OPENCV_DIST_SIZES = (4, 5, 8, 12, 14)
+
 # OpenCV's undistortPoints runs 5 iterations by default, which leaves errors of
 # several hundredths of a pixel in the corners of a strongly distorted lens.
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
@@ -141,6 +144,18 @@ class Camera:
                     raise ValueError(f"intrinsics give a {label} field of view of {fov:.3g} degrees, outside "
                                      f"[{FOV_RANGE_DEG[0]:g}, {FOV_RANGE_DEG[1]:g}]: intrinsics={self.intrinsics!r}")
         self._check_no_fold()
+        self._check_ground_in_view()
+
+    def _check_ground_in_view(self):
+        """Raise unless the bottom row of the image sees the ground (below the horizon)."""
+        h, w = self.size
+        ray = self.pixel_rays((w - 1) / 2, h - 1)
+        if not ray[2] < 0:
+            above = math.degrees(math.asin(min(1.0, max(-1.0, float(ray[2])))))
+            raise ValueError(
+                f"the ground is not in view: the bottom of the image looks {above:.3g} degrees above the "
+                f"horizon (tilt_deg={self.tilt_deg!r}, intrinsics={self.intrinsics!r}); check the principal "
+                f"point and focal lengths")
 
     def _check_no_fold(self):
         """Raise unless the radial distortion increases out to the farthest image corner."""
@@ -187,17 +202,35 @@ class Camera:
         K : (3, 3) array_like
             Intrinsic matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` in pixels.
         dist : array_like
-            Distortion coefficients; the first five (k1, k2, p1, p2, k3) are used
-            and fewer are padded with zeros; further (rational) terms must be 0.
+            Distortion coefficients, 4, 5, 8, 12 or 14 of them (OpenCV's models);
+            the first five (k1, k2, p1, p2, k3) are used (four: k3 = 0); further
+            (rational, thin-prism, tilt) terms must be 0.
         size : (int, int)
             Image size (H, W).
         height_m, tilt_deg : float
             Mounting of the camera, as in :class:`Camera`.
         """
-        K = np.asarray(K, dtype=float)
+        try:
+            K = np.asarray(K, dtype=float)
+            d = np.asarray(dist, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ValueError(f"K and dist must be arrays of numbers, got K={K!r}, dist={dist!r}") from None
         if K.shape != (3, 3):
             raise ValueError(f"K must be a 3x3 matrix, got shape {K.shape}")
-        d = np.asarray(dist, dtype=float).ravel()
+        if not np.isfinite(K).all():
+            raise ValueError(f"K must be finite, got K={K.tolist()}")
+        # the pinhole of OpenCV's calibrateCamera: no skew, nothing below the diagonal, bottom row [0, 0, 1]
+        if K[0, 1] != 0:
+            raise ValueError(f"K has a skew K[0, 1]={float(K[0, 1])!r}: rowlib's camera (as cv2.calibrateCamera's) has none")
+        if K[1, 0] != 0:
+            raise ValueError(f"K[1, 0] must be 0 (an upper-triangular intrinsic matrix), got K[1, 0]={float(K[1, 0])!r}")
+        if K[2].tolist() != [0.0, 0.0, 1.0]:
+            raise ValueError(f"K's bottom row must be [0, 0, 1], got K[2]={K[2].tolist()}")
+        if d.size not in _OPENCV_DIST_SIZES:
+            raise ValueError(f"dist must hold 4, 5, 8, 12 or 14 coefficients (OpenCV's models), "
+                             f"got {d.size}: dist={d.tolist()}")
+        if not np.isfinite(d).all():
+            raise ValueError(f"dist must be finite, got dist={d.tolist()}")
         if d.size > 5 and np.any(d[5:] != 0):
             raise ValueError(f"only (k1, k2, p1, p2, k3) are supported, got dist={d.tolist()}")
         d = np.pad(d[:5], (0, max(0, 5 - d.size)))

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validate import check_choice
+from ._validate import check_choice, check_view
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, circular_mean_phase, fold_histogram
@@ -72,6 +72,7 @@ class MultiBandHistogram:
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
             raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
+        check_view(camera, crop)          # rows the frame shows and resolves
         h = camera.height
         if isinstance(bands, bool) or not isinstance(bands, (int, np.integer)) or not 1 <= bands <= h:
             raise ValueError(f"bands must be an int in [1, {h}], got bands={bands!r}")

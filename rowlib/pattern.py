@@ -18,13 +18,21 @@ Eq. (2): (max - min) / (max + min) of the scores over the offsets.
 Robust to the plant-size guess (beyond the paper): with ``plant_size="auto"``
 the bank holds the templates of several plant volumes, the crop's scaled by
 each of :data:`SIZE_FACTORS`, and each frame is read with the volume whose
-best template agrees with the most pixels. Since the XNOR score of a template
-counts its pixels that are plant plus the others that are soil, the volume
-that scores best is the one that holds the pixels more often plant than soil:
-the plants' own size, estimated from the frame and nothing else. Over a
-sequence of frames :class:`VolumeFollower` follows that volume (an
-exponential mean of each volume's best score) instead of choosing it anew on
-every frame, as :class:`~rowlib.guidance.Guidance` measures.
+templates tell the offsets apart (nearly) best and, of those, whose best
+template agrees with the most pixels (:meth:`PatternMatcher.choose_bank`).
+The contrast is the best score minus the worst over the offsets. On clean
+rows of width ``w`` (period ``s``) a band template of width ``t`` has the
+contrast ``2 min(t, w, s - max(t, w))`` per period: it grows up to the rows'
+own width and then stays or falls, while the best score peaks at ``t = w``.
+The best score alone favours templates that are nearly all plant once the
+plants fill most of the ground (every offset of such a template agrees with
+most pixels); their contrast is small, and the contrast rules them out. The volumes
+searched stop where the frame cannot tell a row from the next any more
+(:func:`~rowlib._validate.plants_leave_soil`): factors beyond that edge are
+replaced by the edge itself, with a warning. Over a sequence of frames
+:class:`VolumeFollower` follows the volume (an exponential mean of each
+volume's contrast) instead of choosing it anew on every frame, as
+:class:`~rowlib.guidance.Guidance` measures.
 
 To save work the analysis can be limited to ``lines`` equally spaced image
 rows; the mask is then median filtered and dilated only around those rows
@@ -39,16 +47,19 @@ count, kept as the reference the fast path is tested against.
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import cv2
 import numpy as np
 
-from ._validate import check_choice
+from ._validate import check_choice, check_view, plants_leave_soil
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement, check_algorithm_mask
 
 __all__ = ["PatternMatcher", "VolumeFollower", "template_offsets", "PROFILES", "PLANT_SIZES", "SIZE_FACTORS",
-           "VOLUME_SMOOTHING"]
+           "VOLUME_SMOOTHING", "CONTRAST_TOLERANCE"]
 
 #: Cross-sections of the plant volume around a sowing line.
 PROFILES = ("ellipse", "box", "diamond")
@@ -57,9 +68,13 @@ PLANT_SIZES = ("nominal", "auto")
 #: Factors on the nominal plant volume (height and width) of ``plant_size="auto"``:
 #: 0.4 to 1.6 in steps of 15 %, around the crop's nominal size.
 SIZE_FACTORS = tuple(round(0.4 * 1.15 ** k, 3) for k in range(11))
-#: Weight of a frame in :class:`VolumeFollower`'s mean of each volume's best score: half-life
+#: Weight of a frame in :class:`VolumeFollower`'s mean of each volume's contrast: half-life
 #: ln 2 / -ln(1 - 1/8) = 5.2 frames, the tint's (:data:`rowlib._tint.SMOOTHING`).
 VOLUME_SMOOTHING = 1 / 8
+#: How near the largest contrast a plant volume of ``plant_size="auto"`` must be to be chosen
+#: (:meth:`PatternMatcher.choose_bank`): within 5 %, chosen on the twin's soybean and maize plants 0.6-1.5
+#: times the crop's (``bench/plant_size_auto.py``).
+CONTRAST_TOLERANCE = 0.05
 #: Heights sampled along each ray through the plant layer when building templates.
 _N_HEIGHTS = 16
 #: Pixels per block of image rows when building templates (a few arrays of them fit in the cache).
@@ -119,11 +134,13 @@ class PatternMatcher:
     plant_size : {"nominal", "auto"}
         ``"nominal"`` (the paper): the templates of the plant volume above.
         ``"auto"`` (beyond the paper): templates of that volume scaled by
-        each of ``size_factors``, and each frame read with the volume that
-        scores best (module docstring); :attr:`templates` then stacks the
-        banks, one per factor.
+        each of ``size_factors``, and each frame read with the volume whose
+        templates have the largest contrast (module docstring); :attr:`templates`
+        then stacks the banks, one per factor.
     size_factors : sequence of float, optional
         The factors of ``plant_size="auto"``; :data:`SIZE_FACTORS` by default.
+        Factors whose plants the frame cannot tell from the next row are
+        replaced by the largest that it can, with a warning (never an error).
 
     Examples
     --------
@@ -166,8 +183,15 @@ class PatternMatcher:
             raise ValueError(
                 f"plant_width_m must be in (0, row spacing {crop.row_spacing_m} m), got {self.plant_width_m!r}"
             )
-        self.offsets_m = (template_offsets(crop.row_spacing_m) if offsets_m is None
-                          else np.asarray(offsets_m, dtype=float).ravel())
+        check_view(camera, crop, plant_height_m=self.plant_height_m, plant_width_m=self.plant_width_m,
+                   half_width=self._half_width)
+        if offsets_m is None:
+            self.offsets_m = template_offsets(crop.row_spacing_m)
+            if self.offsets_m.size < 3:
+                raise ValueError(f"row_spacing_m={crop.row_spacing_m!r} is too small for the template bank's "
+                                 f"1 cm steps: it leaves {self.offsets_m.size} candidate offsets, fewer than 3")
+        else:
+            self.offsets_m = np.asarray(offsets_m, dtype=float).ravel()
         if self.offsets_m.size < 3 or not np.isfinite(self.offsets_m).all():
             raise ValueError("offsets_m must hold at least 3 finite offsets")
         self.rows = (np.arange(h) if lines is None
@@ -185,12 +209,7 @@ class PatternMatcher:
                                  f"got size_factors={size_factors!r}") from None
             if not factors or not all(np.isfinite(f) and f > 0 for f in factors):
                 raise ValueError(f"size_factors must hold positive finite factors, got size_factors={size_factors!r}")
-            too_wide = [f for f in factors if not self.plant_width_m * f < crop.row_spacing_m
-                        or not self.plant_height_m * f < camera.height_m]
-            if too_wide:
-                raise ValueError(f"size_factors {too_wide} make the plants wider than the row spacing "
-                                 f"{crop.row_spacing_m} m or taller than the camera {camera.height_m} m")
-            self.size_factors = factors
+            self.size_factors = self._clip_factors(factors)
         # (n_banks * n_offsets, n_rows, W) bool: one bank of offsets per plant volume
         self.templates = np.concatenate([self._build_templates(self.plant_height_m * f, self.plant_width_m * f)
                                          for f in self.size_factors])
@@ -204,6 +223,38 @@ class PatternMatcher:
         r = self.median // 2 + self.dilate // 2
         self._pad = r
         self._kernel = (np.ones((self.dilate, self.dilate), np.uint8) if self.dilate > 1 else None)
+
+    def _fits(self, factor: float) -> bool:
+        """Whether the plant volume scaled by ``factor`` is one the frame can tell from the next row."""
+        h_m, w_m = self.plant_height_m * factor, self.plant_width_m * factor
+        if not (h_m < self.camera.height_m and w_m < self.crop.row_spacing_m):
+            return False
+        if h_m == 0:
+            return plants_leave_soil(self.camera, self.crop.row_spacing_m, [0.0], [w_m / 2])
+        z = np.linspace(0.0, h_m, 65)
+        return plants_leave_soil(self.camera, self.crop.row_spacing_m, z, self._half_width(z, h_m, w_m))
+
+    def _clip_factors(self, factors) -> tuple:
+        """The factors of ``plant_size="auto"`` that the frame allows; those beyond its edge become the edge.
+
+        The largest factor that fits (:meth:`_fits`, found by bisection between the nominal volume,
+        which fits, and the first that does not) replaces the factors above it, and a warning says so.
+        """
+        too_big = [f for f in factors if not self._fits(f)]
+        if not too_big:
+            return factors
+        lo, hi = 1.0, min(too_big)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self._fits(mid) else (lo, mid)
+        edge = round(math.floor(lo * 1000) / 1000, 3)          # a factor that fits, three decimals
+        kept = tuple(sorted({f for f in factors if self._fits(f)} | {edge}))
+        warnings.warn(
+            f"plant_size='auto': size factors {too_big} make the plants {self.plant_width_m:g} m x {self.plant_height_m:g} m "
+            f"(width x height) too large for row_spacing_m={self.crop.row_spacing_m!r} seen from "
+            f"{self.camera.height_m:g} m; the search stops at the frame's edge, factor {edge:g}",
+            stacklevel=3)
+        return kept
 
     # ------------------------------------------------------------------ templates
     def _build_templates(self, h_m, w_m):
@@ -322,14 +373,37 @@ class PatternMatcher:
         return from_scores(self._packed_scores(rows))
 
     def bank_scores(self, scores) -> np.ndarray:
-        """The best score of each plant volume of :attr:`size_factors`: (n_banks,) float64."""
-        return np.asarray(scores).reshape(len(self.size_factors), -1).max(axis=1).astype(np.float64)
+        """Each plant volume's best score and contrast (best minus worst score over the offsets).
+
+        Returns
+        -------
+        stats : (n_banks, 2) float64 ndarray
+            One row per factor of :attr:`size_factors`: (best score, contrast).
+        """
+        banks = np.asarray(scores).reshape(len(self.size_factors), -1)
+        hi = banks.max(axis=1)
+        return np.stack([hi, hi - banks.min(axis=1)], axis=1).astype(np.float64)
+
+    @staticmethod
+    def choose_bank(stats) -> int:
+        """The volume to read a frame with, from :meth:`bank_scores` (or a mean of them).
+
+        Of the volumes whose contrast is within :data:`CONTRAST_TOLERANCE` of the largest, the one with
+        the best score (the first on a tie): the contrast rules out templates that are nearly all plant,
+        the best score picks, among the volumes that tell the offsets apart as well, the one whose
+        rows have the plants' own width (a narrower or wider band fits the rows over a range of offsets).
+        """
+        stats = np.asarray(stats)
+        hi, contrast = stats[:, 0], stats[:, 1]
+        ok = contrast >= (1.0 - CONTRAST_TOLERANCE) * contrast.max()
+        return int(np.argmax(np.where(ok, hi, -np.inf)))
 
     def best_bank(self, scores) -> int:
-        """Index in :attr:`size_factors` of the plant volume whose best template scores highest."""
+        """Index in :attr:`size_factors` of the plant volume a frame of these scores is read with
+        (:meth:`choose_bank`)."""
         if len(self.size_factors) == 1:
             return 0
-        return int(np.argmax(self.bank_scores(scores)))
+        return self.choose_bank(self.bank_scores(scores))
 
     def _from_scores(self, scores, bank=None) -> Measurement:
         # rowlib._kernels._offset_confidence repeats these float64 operations, in this order, for the
@@ -357,10 +431,10 @@ class PatternMatcher:
 class VolumeFollower:
     """``plant_size="auto"`` over a sequence of frames: the plant volume followed (beyond the paper).
 
-    The plants' size changes over days, while the volume that scores best on
-    one frame jumps with the weeds and the gaps in it, and a frame read with
-    too wide a volume can land on the wrong phase. The follower keeps an
-    exponential mean of each volume's best score (weight ``smoothing`` for
+    The plants' size changes over days, while the volume of the largest
+    contrast on one frame jumps with the weeds and the gaps in it, and a frame
+    read with too wide a volume can land on the wrong phase. The follower keeps
+    an exponential mean of each volume's best score and contrast (:meth:`PatternMatcher.bank_scores`, weight ``smoothing`` for
     the new frame; the first frame is taken as it is) and reads each frame
     with the volume whose mean is highest: the volume is estimated from the
     frames seen so far, nothing else. ``smoothing=1`` is the per-frame choice
@@ -398,7 +472,7 @@ class VolumeFollower:
     @property
     def size_factor(self):
         """The factor of :attr:`PatternMatcher.size_factors` in use (None before any frame)."""
-        return None if self._mean is None else self.matcher.size_factors[int(np.argmax(self._mean))]
+        return None if self._mean is None else self.matcher.size_factors[self.matcher.choose_bank(self._mean)]
 
     def measure(self, mask) -> Measurement:
         """Offset and confidence of one mask, as :meth:`PatternMatcher.measure` with the followed volume.
@@ -412,4 +486,4 @@ class VolumeFollower:
         """Update the mean with one frame's scores (all banks) and read them with the volume it names."""
         best = self.matcher.bank_scores(scores)
         self._mean = best if self._mean is None else (1 - self.smoothing) * self._mean + self.smoothing * best
-        return self.matcher._from_scores(scores, bank=int(np.argmax(self._mean)))
+        return self.matcher._from_scores(scores, bank=self.matcher.choose_bank(self._mean))

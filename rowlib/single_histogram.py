@@ -34,7 +34,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ._validate import check_choice
+from ._validate import check_choice, check_view
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, fold_histogram
@@ -122,6 +122,7 @@ class SingleHistogram:
             raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
         if not isinstance(crop, Crop):
             raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
+        check_view(camera, crop)          # rows the frame shows and resolves
         check_choice(peak, "peak", PEAKS)
         check_choice(window, "window", WINDOWS)
         self.camera, self.crop, self.undistort, self.peak, self.window = camera, crop, bool(undistort), peak, window

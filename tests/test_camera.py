@@ -118,7 +118,7 @@ def test_from_opencv_reproduces_projection(cam):
 
 def test_from_opencv_rejects_rational_terms(cam):
     with pytest.raises(ValueError, match="k1, k2, p1, p2, k3"):
-        Camera.from_opencv(cam.K, [0.1, 0, 0, 0, 0, 0.3], cam.size, 1.1, 45)
+        Camera.from_opencv(cam.K, [0.1, 0, 0, 0, 0, 0.3, 0, 0], cam.size, 1.1, 45)
 
 
 def test_resized_keeps_the_optics(cam):
@@ -220,3 +220,38 @@ def test_lens_that_folds_only_beyond_the_corners_is_kept(cam):
 @pytest.mark.parametrize("dist", [PAPER_DIST, (0.3, 0.0, 0.0, 0.0, 0.0), (0.0,) * 5, (-0.25, 0.05, 0.01, -0.01, 0.0)])
 def test_usual_lenses_still_construct(cam, dist):
     assert cam.with_distortion(dist).dist == tuple(float(d) for d in dist)
+
+
+@pytest.mark.parametrize("where, value, match", [
+    ((0, 1), 2.0, r"skew K\[0, 1\]=2.0"),
+    ((1, 0), 0.5, r"K\[1, 0\] must be 0"),
+    ((2, 0), 1e-3, r"bottom row must be \[0, 0, 1\]"),
+    ((2, 2), 2.0, r"bottom row must be \[0, 0, 1\]"),
+])
+def test_from_opencv_refuses_a_matrix_that_is_not_opencvs_pinhole(cam, where, value, match):
+    K = cam.K
+    K[where] = value
+    with pytest.raises(ValueError, match=match):
+        Camera.from_opencv(K, cam.dist, cam.size, 1.1, 45)
+
+
+@pytest.mark.parametrize("n", [0, 1, 3, 6, 7, 9, 13, 15])
+def test_from_opencv_refuses_a_dist_of_a_length_opencv_does_not_define(cam, n):
+    with pytest.raises(ValueError, match=f"4, 5, 8, 12 or 14 coefficients.*got {n}"):
+        Camera.from_opencv(cam.K, np.zeros(n), cam.size, 1.1, 45)
+
+
+@pytest.mark.parametrize("n", [4, 5, 8, 12, 14])
+def test_from_opencv_takes_every_length_opencv_defines(cam, n):
+    d = np.zeros(n)
+    d[:2] = PAPER_DIST[:2]
+    assert Camera.from_opencv(cam.K, d, cam.size, 1.1, 45).dist == PAPER_DIST
+
+
+def test_a_principal_point_that_puts_the_ground_out_of_view_is_refused(cam):
+    # the principal point far below the image: every pixel looks 60 degrees above the optical axis, 15
+    # above the horizon at a 45 degree tilt
+    K = cam.K
+    K[1, 2] = 119.5 + 1.732 * cam.fy
+    with pytest.raises(ValueError, match="the ground is not in view"):
+        Camera.from_opencv(K, cam.dist, cam.size, 1.1, 45)

@@ -6,7 +6,7 @@ from rowlib import Camera, Crop
 from rowlib.twin import FieldTwin
 from rowlib.measurement import NO_PATTERN
 from rowlib import pattern
-from rowlib.pattern import PatternMatcher, VolumeFollower, template_offsets
+from rowlib.pattern import SIZE_FACTORS, PatternMatcher, VolumeFollower, template_offsets
 
 from helpers import ground_rows
 
@@ -353,9 +353,51 @@ def test_volume_follower_rejects_bad_smoothing(cam, soy, kwargs, match):
     (dict(plant_size="auto", size_factors=()), "size_factors"),
     (dict(plant_size="auto", size_factors=(1.0, -0.5)), "size_factors"),
     (dict(plant_size="auto", size_factors="wide"), "size_factors"),
-    (dict(plant_size="auto", size_factors=(1.0, 3.0)), "size_factors"),
     (dict(size_factors=(1.0, 2.0)), "size_factors"),
 ])
 def test_bad_plant_size_options_raise_value_error_naming_them(cam, soy, kwargs, name):
     with pytest.raises(ValueError, match=name):
         PatternMatcher(cam, soy, lines=10, **kwargs)
+
+
+def test_auto_never_refuses_plants_larger_than_nominal_it_stops_at_the_frames_edge(cam):
+    # soybean plants 1.5 times the preset's: 1.6 times that is wider than the rows; the search stops where
+    # the frame still sees soil between rows, with one warning, instead of refusing the crop
+    soy = Crop.soybean()
+    big = Crop("soybean", soy.row_spacing_m, soy.plant_spacing_m, 1.5 * soy.plant_height_m, 1.5 * soy.plant_width_m)
+    with pytest.warns(UserWarning, match="the search stops at the frame's edge") as record:
+        auto = PatternMatcher(cam, big, lines=10, plant_size="auto")
+    assert len(record) == 1
+    edge = auto.size_factors[-1]
+    assert auto.size_factors[:-1] == tuple(f for f in SIZE_FACTORS if f < edge)
+    assert auto._fits(edge) and not auto._fits(edge + 0.002)
+    assert auto.templates.shape[0] == len(auto.size_factors) * auto.offsets_m.size
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(plant_width_m=0.44, plant_height_m=0.5), "plant_width_m=0.44 and plant_height_m=0.5 are too large"),
+    (dict(plant_width_m=0.4, plant_height_m=0.9), "plant_width_m=0.4 and plant_height_m=0.9 are too large"),
+])
+def test_plants_that_leave_no_soil_between_rows_are_refused(cam, soy, kwargs, match):
+    # tall or wide plant volumes seen from 1.1 m: no offset at which a row below the camera and the next
+    # are apart (flat plants of the same width are fine: they are only wider than the gap when w >= s)
+    with pytest.raises(ValueError, match=match):
+        PatternMatcher(cam, soy, lines=10, **kwargs)
+    PatternMatcher(cam, soy, lines=10, plant_width_m=0.44, plant_height_m=0.0)
+
+
+@pytest.mark.parametrize("row_spacing_m, match", [
+    (0.007, "row_spacing_m=0.007 is too small"),       # 1.7 pixels a period at the bottom of the frame
+    (2.5, "row_spacing_m=2.5 is too large"),           # the widest ground line, 4.1 m, shows 1.6 rows
+])
+def test_a_row_spacing_the_camera_cannot_see_is_refused(cam, row_spacing_m, match):
+    crop = Crop("x", row_spacing_m, 0.1, 0.3, 0.4 * row_spacing_m)
+    with pytest.raises(ValueError, match=match):
+        PatternMatcher(cam, crop, lines=10, plant_height_m=0.0)
+
+
+def test_a_spacing_that_leaves_too_few_template_offsets_names_the_spacing():
+    # 0.02 m rows seen close enough to resolve (a narrow field of view), but the 1 cm bank leaves 2 offsets
+    cam = Camera(1.1, 45.0, (10.0, 12.0), (240, 320))
+    with pytest.raises(ValueError, match="row_spacing_m=0.02 is too small for the template bank"):
+        PatternMatcher(cam, Crop("x", 0.02, 0.1, 0.01, 0.008), lines=10)

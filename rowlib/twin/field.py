@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import cached_property, lru_cache
+from importlib import resources
 from pathlib import Path
 
 import cv2
@@ -71,7 +72,17 @@ WEED_DIAMETER_M = (0.05, 0.30)
 #: Largest rotation of a weed's image about its base, degrees.
 _WEED_ROTATION_DEG = 8.0
 
-PLANTS_DIR = Path(__file__).resolve().parents[2] / "data" / "plants"
+
+def _plants_dir() -> Path:
+    """The sprite folders: ``rowlib/_plants/`` of an installed wheel, else ``data/plants/`` of the source tree."""
+    packaged = resources.files("rowlib") / "_plants"     # pyproject.toml maps data/plants there in a wheel
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[2] / "data" / "plants"
+
+
+#: Folder of the sprite sets (``<crop name>/``, ``weeds/``) that :class:`FieldTwin` loads by default.
+PLANTS_DIR = _plants_dir()
 
 #: Margin in pixels of the ideal canvas around the image, so that the barrel
 #: distortion, which sees beyond the pinhole frame, still finds content.
