@@ -120,3 +120,19 @@ def test_bad_anomaly_is_refused():
         Anomaly("river", 1.0, 1.0)
     with pytest.raises(ValueError, match="length_m"):
         Anomaly("gap", 1.0, 0.0)
+
+
+@pytest.mark.parametrize("seed", [2, 3])   # a drive with a flare (2), one with shade (3)
+def test_the_drives_light_is_coherent_in_time(cam, seed):
+    # the same drive with and without its light: the same field and the same sensor noise, so their
+    # difference is the light alone. From one frame to the next (1/15 s) it changes far less than over a
+    # second: the shade moves with the ground, the flare drifts; a light drawn anew every frame changes
+    # as much from one frame to the next as over a second
+    fps = 15
+    lit, dark = (FieldTwin(cam, Crop.maize(), weed_cover=0.05, seed=seed, shading=shading)
+                 .drive(lambda t: 0.02, 1.5, fps, 2.0).frames.astype(np.float32) for shading in (True, False))
+    light = lit - dark
+    assert np.abs(light).mean() > 3.0                      # there is a light to follow
+    step = np.abs(np.diff(light, axis=0)).mean()
+    second = np.abs(light[fps:] - light[:-fps]).mean()
+    assert step < 0.25 * second, (step, second)

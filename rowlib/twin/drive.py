@@ -18,7 +18,12 @@ in field coordinates and films it:
   and ``X = x + offset(t) + tan(yaw(t)) (Y - pivot)`` across, so ``offset(t)``
   is the rows' lateral offset at the twin's pivot (``lateral_m``, the offset of
   ``render``) and ``yaw(t)`` their angle in the view;
-* the shade, the light flare and the sensor noise are drawn per frame.
+* the light is coherent in time (:class:`_Light`, drawn once per drive): the
+  shade is the shadow of things beside the field (a tree line, a hedge), soft
+  stripes fixed to the ground that pass under the camera with it; the light
+  flare is the lens's, fixed to the camera, and drifts slowly (a period of 8
+  to 20 s) with the sun's reflections; only the sensor noise is drawn per
+  frame. :meth:`FieldTwin.render` keeps its single frames' light, drawn anew.
 
 The yaw. The single frames' random yaw (``vp_noise_deg``, uniform and
 independent per frame) becomes a slow wander along the field: the sum of three
@@ -36,7 +41,8 @@ grass, i.e. weeds, anywhere across the view) and ``"gap"`` (no plants over a
 distance; the weeds stay).
 
 Randomness: the field is drawn from a generator seeded by ``(twin seed, index)``
-of the drive, each frame's light and noise from ``(twin seed, index, frame)``.
+of the drive, its light from another, each frame's noise from ``(twin seed,
+index, frame)``.
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ import cv2
 import numpy as np
 
 from .._io import atomic_write
+from .field import apply_light, flare_image
 from .._validate import check_choice, check_fraction, check_int, check_non_negative, check_positive
 
 __all__ = ["drive", "Anomaly", "ANOMALIES", "TwinDrive", "YAW_WAVELENGTHS_M", "ground_motion_map"]
@@ -63,7 +70,7 @@ YAW_WAVELENGTHS_M = (7.0, 13.0, 29.0)
 _SOIL_COARSE_M, _SOIL_FINE_M = 0.10, 0.015
 
 # generator tags, so that a drive's draws never coincide with a frame of render
-_FIELD_TAG, _FRAME_TAG, _CALIB_TAG = 2**41, 2**41 + 1, 2**41 + 2
+_FIELD_TAG, _FRAME_TAG, _CALIB_TAG, _LIGHT_TAG = 2**41, 2**41 + 1, 2**41 + 2, 2**41 + 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -312,12 +319,18 @@ class _Field:
         return twin._billboards(X, Y, group["h"][sel], group["w"][sel], sprites, group["idx"][sel], label,
                                 group["angle"][sel], group["flip"][sel], group["tint"][sel])
 
-    def soil(self, y_cam, offset_m, tan_yaw):
-        """The soil of the canvas from a pose: the field's texture resampled, the twin's haze."""
+    def field_xy(self, y_cam, offset_m, tan_yaw):
+        """Field coordinates (x across, y along the rows), metres, of the canvas's ground pixels (NaN above
+        the horizon)."""
         twin = self.twin
         Y = twin._ground_Y
         x_f = twin._ground_X - np.float32(offset_m) - np.float32(tan_yaw) * (Y - np.float32(twin._pivot_y))
-        y_f = Y + np.float32(y_cam)
+        return x_f, Y + np.float32(y_cam)
+
+    def soil(self, y_cam, offset_m, tan_yaw):
+        """The soil of the canvas from a pose: the field's texture resampled, the twin's haze."""
+        twin = self.twin
+        x_f, y_f = self.field_xy(y_cam, offset_m, tan_yaw)
         map_x = np.nan_to_num((x_f - self.soil_origin[0]) / _SOIL_FINE_M, nan=-10.0).astype(np.float32)
         map_y = np.nan_to_num((y_f - self.soil_origin[1]) / _SOIL_FINE_M, nan=-10.0).astype(np.float32)
         tex = cv2.remap(self.soil_tex, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
@@ -326,12 +339,56 @@ class _Field:
         ch = twin._canvas_size[0]
         return rgb * np.linspace(1.04, 0.94, ch, dtype=np.float32)[:, None, None]
 
-    def film(self, y_cam, offset_m, tan_yaw, rng):
-        """One frame from a pose: (rgb, label, shade, flare)."""
+    def film(self, y_cam, offset_m, tan_yaw, rng, light=None, t_s=0.0):
+        """One frame from a pose at time ``t_s``: (rgb, label, shade, flare); ``light`` a :class:`_Light`."""
         twin = self.twin
         items = (self._billboards(self.plants, twin._plants, 1, y_cam, offset_m, tan_yaw)
                  + self._billboards(self.weeds, twin._weeds, 2, y_cam, offset_m, tan_yaw))
-        return twin._paint_view(self.soil(y_cam, offset_m, tan_yaw), items, rng)
+        paint = None
+        if light is not None:
+            paint = lambda rgb: light.paint(rgb, *self.field_xy(y_cam, offset_m, tan_yaw), t_s)  # noqa: E731
+        return twin._paint_view(self.soil(y_cam, offset_m, tan_yaw), items, rng, light=paint)
+
+
+class _Light:
+    """The light of one drive, coherent in time: shadow stripes fixed to the field, a slowly drifting flare.
+
+    Drawn once from ``rng`` with the single frames' odds (shade one drive in two, flare one in three) and
+    their depths, softness and flare sizes (:meth:`FieldTwin._light`); the softness is in metres here.
+    """
+
+    def __init__(self, twin, rng):
+        self.canvas_size = twin._canvas_size
+        ch, cw = self.canvas_size
+        self.shade = rng.random() < 0.5
+        self.angle = rng.uniform(0, 2 * math.pi)               # of the stripes' normal, in the field
+        self.period_m = rng.uniform(3.0, 10.0)                 # shadows of a tree line, metres apart
+        self.phase = rng.uniform(0, 2 * math.pi)
+        self.soft_m = rng.uniform(0.03, 0.15)                  # the penumbra
+        self.depth = rng.uniform(0.35, 0.6)
+        self.flare = rng.random() < 0.3
+        self.flare_xy = (rng.uniform(0, cw), rng.uniform(0, ch * 0.4))
+        self.flare_radius_px = rng.uniform(0.2, 0.5) * cw
+        self.flare_peak = rng.uniform(40, 90)
+        self.drift_px = rng.uniform(0.02, 0.1) * cw            # how far the flare wanders
+        self.drift_period_s = rng.uniform(8.0, 20.0)
+        self.drift_phase = rng.uniform(0, 2 * math.pi)
+
+    def paint(self, rgb, x_f, y_f, t_s):
+        """Paint the light of time ``t_s`` on the canvas ``rgb`` whose ground pixels are at field ``(x_f, y_f)``."""
+        edge = add = None
+        if self.shade:
+            d = x_f * math.cos(self.angle) + y_f * math.sin(self.angle)
+            wave = np.sin(np.float32(2 * math.pi / self.period_m) * d + np.float32(self.phase))
+            # soft stripes: wave / (its slope x penumbra) is the distance to the stripe's edge in penumbras
+            sharp = np.float32(self.period_m / (2 * math.pi * 2.0 * self.soft_m))
+            edge = np.nan_to_num(0.5 * (1.0 + np.tanh(wave * sharp)), nan=0.0).astype(np.float32)
+        if self.flare:
+            a = 2 * math.pi * t_s / self.drift_period_s + self.drift_phase
+            fx = self.flare_xy[0] + self.drift_px * math.sin(a)
+            fy = self.flare_xy[1] + 0.5 * self.drift_px * math.cos(a)
+            add = flare_image(self.canvas_size, fx, fy, self.flare_radius_px, self.flare_peak)
+        return apply_light(rgb, edge, self.depth, add)
 
 
 def _concat(a: dict, b: dict) -> dict:
@@ -416,9 +473,10 @@ def drive(twin, lateral_m, speed_m_s: float, fps: float, seconds: float, *, inde
     mask_crop = np.empty((n, h, w), bool)
     mask_weed = np.empty((n, h, w), bool)
     weed_cover = np.empty(n)
+    light = _Light(twin, np.random.default_rng([twin.seed, _LIGHT_TAG, index]))
     for i in range(n):
         frame_rng = np.random.default_rng([twin.seed, _FRAME_TAG, index, i])
-        rgb, label, _, _ = field.film(distance_m[i], offset_m[i], tan_yaw[i], frame_rng)
+        rgb, label, _, _ = field.film(distance_m[i], offset_m[i], tan_yaw[i], frame_rng, light, float(t_s[i]))
         frames[i], mask_crop[i], mask_weed[i] = rgb, label == 1, label == 2
         # the achieved cover of the inter-row, on the captured image
         inter = np.abs(twin.row_phase(offset_m[i], yaw_deg[i])) * crop.row_spacing_m > crop.plant_width_m / 2

@@ -465,7 +465,7 @@ class FieldTwin:
         dist_row = self.crop.distance_to_rows_m(row_x)
         return np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
 
-    def _paint_view(self, rgb, items, rng, placed=None):
+    def _paint_view(self, rgb, items, rng, placed=None, light=None):
         """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
 
         Parameters
@@ -478,6 +478,9 @@ class FieldTwin:
             Draws the shade, the flare and the sensor noise.
         placed : dict, optional
             :meth:`_place` of some items by ``id(item)``, already computed.
+        light : callable, optional
+            ``light(rgb) -> (shade, flare)`` paints the light instead of :meth:`_light`'s
+            draws from ``rng`` (the video twin's light, coherent from frame to frame).
 
         Returns
         -------
@@ -495,7 +498,7 @@ class FieldTwin:
 
         shade = flare = False
         if self.shading:
-            shade, flare = self._light(rgb, rng)
+            shade, flare = self._light(rgb, rng) if light is None else light(rgb)
         noise = rng.normal(0.0, 2.5, size=rgb.shape).astype(np.float32)
         rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
 
@@ -860,27 +863,41 @@ class FieldTwin:
         return x0, y0, patch
 
     def _light(self, rgb, rng):
-        """Partial shadow (a soft-edged half-plane) and light flare, in place."""
+        """Partial shadow (a soft-edged half-plane) and light flare, drawn anew, in place."""
         ch, cw = self._canvas_size
-        shade = flare = False
-        gain = np.ones((ch, cw), np.float32)
+        edge = add = None
+        depth = 0.0
         if rng.random() < 0.5:
-            shade = True
             ang = rng.uniform(0, 2 * math.pi)
             yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
             d = (xx - rng.uniform(0, cw)) * math.cos(ang) + (yy - rng.uniform(0, ch)) * math.sin(ang)
             edge = 0.5 * (1.0 + np.tanh(d / (2.0 * rng.uniform(3, 15))))  # soft edge, no overflow
             depth = rng.uniform(0.35, 0.6)
-            gain *= 1.0 - depth * edge
-            # shade is lit by the blue sky: cooler
-            cool = np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
-            rgb *= cool
         if rng.random() < 0.3:
-            flare = True
             fx, fy = rng.uniform(0, cw), rng.uniform(0, ch * 0.4)
-            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
-            r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / (rng.uniform(0.2, 0.5) * cw) ** 2
-            add = rng.uniform(40, 90) * np.exp(-r2)
-            rgb += add[..., None]
-        rgb *= gain[..., None]
-        return shade, flare
+            add = flare_image(self._canvas_size, fx, fy, rng.uniform(0.2, 0.5) * cw, rng.uniform(40, 90))
+        return apply_light(rgb, edge, depth, add)
+
+
+def flare_image(canvas_size, fx: float, fy: float, radius_px: float, peak: float) -> np.ndarray:
+    """A light flare on the canvas: ``peak`` levels at (fx, fy), falling off over ``radius_px`` (Gaussian)."""
+    ch, cw = canvas_size
+    yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+    r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / radius_px ** 2
+    return peak * np.exp(-r2)
+
+
+def apply_light(rgb, edge, depth: float, add):
+    """Shade ``edge`` (0 lit .. 1 shaded, of ``depth``; cooler, lit by the blue sky) and flare ``add``, in place.
+
+    Either may be None (none). Returns (shade, flare): which of them there was.
+    """
+    gain = np.ones(rgb.shape[:2], np.float32)
+    if edge is not None:
+        gain *= 1.0 - depth * edge
+        cool = np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
+        rgb *= cool
+    if add is not None:
+        rgb += add[..., None]
+    rgb *= gain[..., None]
+    return edge is not None, add is not None
