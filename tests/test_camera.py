@@ -255,3 +255,46 @@ def test_a_principal_point_that_puts_the_ground_out_of_view_is_refused(cam):
     K[1, 2] = 119.5 + 1.732 * cam.fy
     with pytest.raises(ValueError, match="the ground is not in view"):
         Camera.from_opencv(K, cam.dist, cam.size, 1.1, 45)
+
+
+# ---------------------------------------------------------------- property-based: a Camera or a ValueError
+from hypothesis import given, settings          # noqa: E402
+from hypothesis import strategies as st         # noqa: E402
+
+_NUMBER = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                    st.floats(-200.0, 200.0), st.booleans(), st.none(), st.text(max_size=3))
+_SEQUENCE = st.one_of(st.lists(_NUMBER, max_size=6).map(tuple), _NUMBER)
+_SIZE = st.one_of(st.tuples(st.integers(-5, 2000), st.integers(-5, 2000)), _SEQUENCE)
+
+
+@settings(max_examples=300, deadline=None)
+@given(height_m=_NUMBER, tilt_deg=st.one_of(st.floats(-10.0, 100.0), _NUMBER),
+       fov_deg=st.one_of(st.tuples(st.floats(0.0, 200.0), st.floats(0.0, 200.0)), _SEQUENCE),
+       size=_SIZE, dist=st.one_of(st.tuples(*[st.floats(-2.0, 2.0)] * 5), _SEQUENCE))
+def test_random_values_give_a_camera_or_a_value_error(height_m, tilt_deg, fov_deg, size, dist):
+    try:
+        camera = Camera(height_m, tilt_deg, fov_deg, size, dist)
+    except ValueError:
+        return
+    # a camera that constructs sees the ground at the bottom of its image
+    X, Y = camera.image_to_ground((camera.width - 1) / 2, camera.height - 1)
+    assert np.isfinite([X, Y]).all() and Y > 0
+
+
+_ENTRY = st.one_of(st.floats(-1e4, 1e4), st.sampled_from([0.0, 1.0]), st.floats(allow_nan=True, allow_infinity=True))
+
+
+@settings(max_examples=300, deadline=None)
+@given(K=st.one_of(st.lists(st.lists(_ENTRY, min_size=3, max_size=3), min_size=3, max_size=3),
+                   st.builds(lambda fx, fy, cx, cy: [[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]],
+                             st.floats(1.0, 5000.0), st.floats(1.0, 5000.0), st.floats(-500.0, 800.0),
+                             st.floats(-500.0, 800.0)),
+                   st.lists(_ENTRY, max_size=10), st.text(max_size=3)),
+       dist=st.one_of(st.lists(st.floats(-2.0, 2.0), max_size=15), st.lists(_ENTRY, max_size=15), _NUMBER),
+       size=_SIZE, height_m=_NUMBER, tilt_deg=st.one_of(st.floats(0.0, 90.0), _NUMBER))
+def test_random_calibrations_give_a_camera_or_a_value_error(K, dist, size, height_m, tilt_deg):
+    try:
+        camera = Camera.from_opencv(K, dist, size, height_m, tilt_deg)
+    except ValueError:
+        return
+    assert np.array_equal(camera.K, np.asarray(K, dtype=float))
