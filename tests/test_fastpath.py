@@ -81,6 +81,17 @@ def test_fast_measure_with_automatic_plant_size_equals_reference(cam, field_sets
     assert fast.algorithm.templates.shape[0] == 11 * fast.algorithm.offsets_m.size
 
 
+@pytest.mark.parametrize("lines", [None, 20])
+def test_fast_per_frame_volume_choice_equals_the_matchers(cam, field_sets, lines, engine):
+    # the fast path's own measure (numba: one compiled call) chooses the volume frame by frame as
+    # PatternMatcher.measure does (contrast, then best score): the same offset and confidence, bit for bit
+    (tint, frames) = field_sets[("maize", 0.05, 0.05)]
+    fast = Guidance(cam, Crop.maize(), lines=lines, plant_size="auto", target_ab=tint, radius_ab=WIDE_RADIUS_AB,
+                    engine=engine)
+    for rgb in frames:
+        assert fast._fast.measure(rgb) == fast.algorithm.measure(fast.reference.segment(rgb))
+
+
 # ---------------------------------------------------------------------- measurements, automatic tint
 @pytest.mark.parametrize("variant", list(VARIANT_KWARGS), ids=lambda v: f"{v[0]}-{v[1]}")
 def test_auto_tint_measure_equals_reference_with_the_tint_used(cam, field_sets, variant, engine):

@@ -177,3 +177,44 @@ def test_automatic_plant_size_follows_the_volume_over_the_frames_and_reset_forge
     follower.reset()
     assert [g.measure(rgb) for rgb in sequence[::-1]] == [follower.measure(segment_lab(rgb, target_ab=tint))
                                                           for rgb in sequence[::-1]]
+
+
+@pytest.fixture(scope="module")
+def large_soybean_frames(cam, soy):
+    # soybean plants 1.5 times the crop's (height and width): rows that fill most of the ground
+    big = Crop("soybean", soy.row_spacing_m, soy.plant_spacing_m, 1.5 * soy.plant_height_m, 1.5 * soy.plant_width_m)
+    twin = FieldTwin(cam, big, weed_cover=0.05, seed=0)
+    offsets = np.arange(-0.18, 0.19, 0.06)
+    return twin.crop_tint(), [(float(o), [twin.render(float(o), index=i).rgb for i in range(4)]) for o in offsets]
+
+
+def _errors_and_confidences(g, sets, spacing_m):
+    errors, conf = [], []
+    for offset_m, rgbs in sets:
+        g.reset()
+        for rgb in rgbs:
+            m = g.measure(rgb)
+            errors.append(abs((m.offset_m - offset_m + spacing_m / 2) % spacing_m - spacing_m / 2))
+            conf.append(m.confidence)
+    return np.array(errors), np.array(conf)
+
+
+def test_automatic_plant_size_on_plants_larger_than_nominal_is_no_worse_than_the_nominal_template(
+        cam, soy, large_soybean_frames):
+    # before: the volume of the best score was the largest, nearly all plant, so that every frame's confidence
+    # fell below the pattern method's threshold (0.15) and its error above the nominal template's
+    tint, sets = large_soybean_frames
+    nominal = _errors_and_confidences(Guidance(cam, soy, target_ab=tint), sets, soy.row_spacing_m)
+    auto = _errors_and_confidences(Guidance(cam, soy, target_ab=tint, plant_size="auto"), sets, soy.row_spacing_m)
+    assert auto[0].mean() <= nominal[0].mean()
+    assert np.mean(auto[1] >= 0.15) >= 0.5
+
+
+@pytest.mark.parametrize("lines", [20, None])
+def test_automatic_plant_size_on_large_plants_is_the_same_on_every_engine(cam, soy, large_soybean_frames, lines):
+    tint, sets = large_soybean_frames
+    rgbs = [rgb for _, frames in sets[:3] for rgb in frames]
+    results = {engine: [g.measure(rgb) for rgb in rgbs]
+               for engine in ("reference", "numpy", "numba")
+               for g in [Guidance(cam, soy, lines=lines, target_ab=tint, plant_size="auto", engine=engine)]}
+    assert results["numpy"] == results["reference"] == results["numba"]
