@@ -208,7 +208,8 @@ def check_view(camera, crop, *, plant_height_m=None, plant_width_m=None, half_wi
     widest_m = math.inf                                     # the horizon is in the frame
     if seen.all():
         X, _ = camera.image_to_ground(np.array([0.0, w - 1.0]), np.zeros(2))
-        widest_m = float(X[1] - X[0])
+        if np.isfinite(X).all():                            # else the top corners look above the horizon
+            widest_m = float(X[1] - X[0])
     if not widest_m >= MIN_ROWS_IN_VIEW * s:
         raise ValueError(
             f"row_spacing_m={s!r} is too large for this camera: its widest ground line is {widest_m:.3g} m "
