@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import cached_property, lru_cache
+from importlib import resources
 from pathlib import Path
 
 import cv2
@@ -79,7 +80,17 @@ WEED_DIAMETER_M = (0.05, 0.30)
 #: Largest rotation of a weed's image about its base, degrees.
 _WEED_ROTATION_DEG = 8.0
 
-PLANTS_DIR = Path(__file__).resolve().parents[2] / "data" / "plants"
+
+def _plants_dir() -> Path:
+    """The sprite folders: ``rowlib/_plants/`` of an installed wheel, else ``data/plants/`` of the source tree."""
+    packaged = resources.files("rowlib") / "_plants"     # pyproject.toml maps data/plants there in a wheel
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[2] / "data" / "plants"
+
+
+#: Folder of the sprite sets (``<crop name>/``, ``weeds/``) that :class:`FieldTwin` loads by default.
+PLANTS_DIR = _plants_dir()
 
 #: The twin presets (:meth:`TwinConfig.preset`): ``"field"``, the defaults, calibrated on real
 #: rows (CRBD); ``"paper"``, the paper's own twin, identified from part of its tables
@@ -616,7 +627,7 @@ class FieldTwin:
             inter &= np.abs(row_x) < edge_m
         return inter
 
-    def _paint_view(self, rgb, items, rng, placed=None):
+    def _paint_view(self, rgb, items, rng, placed=None, light=None):
         """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
 
         Parameters
@@ -629,6 +640,9 @@ class FieldTwin:
             Draws the shade, the flare and the sensor noise.
         placed : dict, optional
             :meth:`_place` of some items by ``id(item)``, already computed.
+        light : callable, optional
+            ``light(rgb) -> (shade, flare)`` paints the light instead of :meth:`_light`'s
+            draws from ``rng`` (the video twin's light, coherent from frame to frame).
 
         Returns
         -------
@@ -646,7 +660,7 @@ class FieldTwin:
 
         shade = flare = False
         if self.shading:
-            shade, flare = self._light(rgb, rng)
+            shade, flare = self._light(rgb, rng) if light is None else light(rgb)
         noise = rng.normal(0.0, 2.5, size=rgb.shape).astype(np.float32)
         rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
 
@@ -1045,33 +1059,48 @@ class FieldTwin:
         return x0, y0, patch
 
     def _light(self, rgb, rng):
-        """Partial shadow (a soft-edged half-plane) and light flare, in place."""
+        """Partial shadow (a soft-edged half-plane) and light flare, drawn anew, in place."""
         ch, cw = self._canvas_size
-        shade = flare = False
-        gain = np.ones((ch, cw), np.float32)
+        edge = add = None
+        depth = 0.0
         if rng.random() < 0.5:
-            shade = True
             ang = rng.uniform(0, 2 * math.pi)
             yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
             d = (xx - rng.uniform(0, cw)) * math.cos(ang) + (yy - rng.uniform(0, ch)) * math.sin(ang)
             edge = 0.5 * (1.0 + np.tanh(d / (2.0 * rng.uniform(3, 15))))  # soft edge, no overflow
             depth = rng.uniform(0.35, 0.6)
-            if self.shading_strength != 1.0:      # (an exact 1 keeps the default frames' bytes)
-                gain *= 1.0 - depth * self.shading_strength * edge
-                edge = edge * np.float32(self.shading_strength)     # the tint below follows the depth
-            else:
-                gain *= 1.0 - depth * edge
-            # shade is lit by the blue sky: cooler
-            cool = np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
-            rgb *= cool
         if rng.random() < 0.3:
-            flare = True
             fx, fy = rng.uniform(0, cw), rng.uniform(0, ch * 0.4)
-            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
-            r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / (rng.uniform(0.2, 0.5) * cw) ** 2
-            add = rng.uniform(40, 90) * np.exp(-r2)
-            if self.shading_strength != 1.0:
-                add = add * self.shading_strength
-            rgb += add[..., None]
-        rgb *= gain[..., None]
-        return shade, flare
+            add = flare_image(self._canvas_size, fx, fy, rng.uniform(0.2, 0.5) * cw, rng.uniform(40, 90))
+        tint_edge = None
+        if self.shading_strength != 1.0:      # (an exact 1 keeps the default frames' bytes)
+            depth = depth * self.shading_strength
+            tint_edge = None if edge is None else edge * np.float32(self.shading_strength)   # the tint follows
+            add = None if add is None else add * self.shading_strength
+        return apply_light(rgb, edge, depth, add, tint_edge=tint_edge)
+
+
+def flare_image(canvas_size, fx: float, fy: float, radius_px: float, peak: float) -> np.ndarray:
+    """A light flare on the canvas: ``peak`` levels at (fx, fy), falling off over ``radius_px`` (Gaussian)."""
+    ch, cw = canvas_size
+    yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+    r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / radius_px ** 2
+    return peak * np.exp(-r2)
+
+
+def apply_light(rgb, edge, depth: float, add, tint_edge=None):
+    """Shade ``edge`` (0 lit .. 1 shaded, of ``depth``; cooler, lit by the blue sky) and flare ``add``, in place.
+
+    Either may be None (none); ``tint_edge`` (``edge`` when None) sets how much cooler the shade is.
+    Returns (shade, flare): which of them there was.
+    """
+    gain = np.ones(rgb.shape[:2], np.float32)
+    if edge is not None:
+        gain *= 1.0 - depth * edge
+        tint = edge if tint_edge is None else tint_edge
+        cool = np.stack([1 - 0.10 * tint, 1 - 0.03 * tint, 1 + 0.12 * tint], axis=-1)
+        rgb *= cool
+    if add is not None:
+        rgb += add[..., None]
+    rgb *= gain[..., None]
+    return edge is not None, add is not None
