@@ -991,8 +991,8 @@ class FieldTwin:
             items += new
             if area >= target * n_inter:
                 break
-            if basis != "inter_row" and area - before < 0.01 * target * n_inter:
-                break       # the inter-row is full: the target of this basis is out of its reach
+            if basis != "inter_row" and len(new) >= 50 and (area - before) / len(new) < 0.05 * area / len(items):
+                break       # new weeds land on weeds: the inter-row is full, the target is out of its reach
             # grow the batch as we learn how much one weed covers
             per_weed = max(area / max(len(items), 1), 1.0)
             batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
