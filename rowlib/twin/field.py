@@ -48,7 +48,8 @@ from .._validate import (check_below, check_choice, check_finite, check_fraction
 from ..camera import Camera
 from ..crop import Crop
 from ..segmentation import target_tint
-from ._composite import any_opaque, paste, paste_label
+from ._composite import (add_noise_u8, any_opaque, billboard_geometry, paste, paste_label, paste_patch_labels,
+                         paste_patches, pinhole_projection, shade_cool, soil_canvas)
 
 __all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "GROUND_PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
@@ -279,6 +280,25 @@ def load_sprite_set(folder: str) -> tuple:
     return tuple(_Sprite(s) for s in load_sprites(folder))
 
 
+@lru_cache(maxsize=16)
+def _level_table(sprites: tuple) -> tuple:
+    """Heights and widths (n_sprites, max_levels) and level counts of a sprite set's pyramids, for
+    :func:`~rowlib.twin._composite.billboard_geometry`."""
+    n_levels = np.array([len(sp.levels) for sp in sprites], np.int64)
+    heights = np.ones((len(sprites), int(n_levels.max())), np.int64)
+    widths = np.ones_like(heights)
+    for k, sp in enumerate(sprites):
+        for j, img in enumerate(sp.levels):
+            heights[k, j], widths[k, j] = img.shape[:2]
+    return heights, widths, n_levels
+
+
+def _warp(geom):
+    """The RGBA patch of a billboard placed by :meth:`FieldTwin._billboards` (``geom``: its last field)."""
+    src, M, _, _, w, h = geom
+    return cv2.warpAffine(src, M, (w, h), None, cv2.INTER_LINEAR, cv2.BORDER_CONSTANT, 0)
+
+
 def _mirror_union(rgba: np.ndarray) -> np.ndarray:
     """An RGBA sprite together with its left-right mirror image (the sprite's own pixels on top)."""
     mirror = rgba[:, ::-1]
@@ -336,6 +356,7 @@ class FieldTwin:
         if self.mirrored_plants:
             self._plants = tuple(_Sprite(_mirror_union(sp.levels[0])) for sp in self._plants)
         self._weeds = load_sprite_set(str(self.plants_dir / "weeds"))
+        self._weed_aspect = np.array([sp.aspect for sp in self._weeds])
         self._plant_mean_aspect = float(np.mean([sp.aspect for sp in self._plants]))
         # top views keep their plants' sizes (one scale for the set): each sprite's span against the mean
         spans = np.array([max(sp.levels[0].shape[:2]) for sp in self._plants], float)
@@ -391,8 +412,13 @@ class FieldTwin:
             lateral = lateral + self.row_curvature_per_m * dy * dy
         return lateral
 
+    @cached_property
+    def _pinhole(self):
+        return pinhole_projection(self.camera)
+
     def _project(self, X, Y, Z):
-        u, v = self.camera.ground_to_image(X, Y, Z, distorted=False)
+        # the camera's ground_to_image(X, Y, Z, distorted=False), bit for bit, faster (1-D inputs)
+        u, v = self._pinhole(X, Y, Z)
         return u + self._margin[0], v + self._margin[1]
 
     # ------------------------------------------------------------------ public
@@ -466,7 +492,7 @@ class FieldTwin:
         rng : numpy.random.Generator
             Draws the shade, the flare and the sensor noise.
         placed : dict, optional
-            :meth:`_place` of some items by ``id(item)``, already computed.
+            The warped patch of some items by ``id(item)``, already computed.
 
         Returns
         -------
@@ -479,14 +505,16 @@ class FieldTwin:
         items = sorted(items, key=lambda it: -it[0])  # far to near
         label = np.zeros((ch, cw), np.uint8)  # 1 crop, 2 weed
         placed = {} if placed is None else placed
-        for item in items:
-            self._paint(rgb, label, item, placed.get(id(item)))
+        drawn = [it for it in items if it[12] is not None]
+        patches = [placed.get(id(it)) for it in drawn]
+        patches = [_warp(it[12]) if patch is None else patch for it, patch in zip(drawn, patches)]
+        paste_patches(rgb, label, patches, [it[12][2:] for it in drawn], [it[1] for it in drawn],
+                      [it[10] for it in drawn])
 
         shade = flare = False
         if self.shading:
             shade, flare = self._light(rgb, rng)
-        noise = rng.normal(0.0, 2.5, size=rgb.shape).astype(np.float32)
-        rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
+        rgb = add_noise_u8(rgb, rng.normal(0.0, 2.5, size=rgb.shape))
 
         if self._maps is not None:
             rgb = cv2.remap(rgb, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
@@ -629,11 +657,9 @@ class FieldTwin:
         coarse = cv2.resize(coarse, (cw, ch), interpolation=cv2.INTER_CUBIC)
         fine = rng.normal(0, 1, (ch // 2 + 1, cw // 2 + 1)).astype(np.float32)
         fine = cv2.resize(fine, (cw, ch), interpolation=cv2.INTER_LINEAR)
-        tex = 9.0 * coarse + 7.0 * fine
-        rgb = base[None, None, :] * (1.0 + tex[..., None] / 100.0)
         # brightness fades slightly with distance (haze), as in field photos
-        vv = np.linspace(1.04, 0.94, ch, dtype=np.float32)[:, None, None]
-        return rgb * vv
+        vv = np.linspace(1.04, 0.94, ch, dtype=np.float32)
+        return soil_canvas(base, coarse, fine, vv)
 
     def _plant_items(self, rng, offset_m, tan_yaw):
         crop = self.crop
@@ -709,12 +735,15 @@ class FieldTwin:
         return angle, flip, tint
 
     def _billboards(self, xs, ys, h_m, w_m, sprites, idx, label, angle, flip, tint):
-        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint, pivot).
+        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint, pivot,
+        geom).
 
         ``pivot`` is where along its height, from its base, a billboard turns
         by its small random rotation: at its sowing point (the middle of a
-        flat plant, the base of a standing one or of a weed). Only the
-        billboards that reach the canvas are returned.
+        flat plant, the base of a standing one or of a weed). ``tint`` is
+        float32. ``geom`` is where it lands on the canvas: (pyramid level,
+        2 x 3 affine warp, x0, y0, width, height), None when nothing of it
+        does. Only the billboards that reach the canvas are returned.
         """
         n = xs.size
         if n == 0:
@@ -722,36 +751,43 @@ class FieldTwin:
         z0 = np.zeros(n)
         flat = label == 1 and self.plants in GROUND_PLANT_MODELS
         pivot = 0.5 if flat else 0.0
+        # base, top, left and right of every billboard projected in one call (each point on its own)
         if flat:
             # The paper's two-dimensional twin: the plant image lies on the ground,
             # foreshortened by the perspective like the soil, its length h along the
             # row centred on the sowing point and its width w across.
-            ub, vb = self._project(xs, ys - h_m / 2, z0)
-            ut, vt = self._project(xs, ys + h_m / 2, z0)
-            ul, _ = self._project(xs - w_m / 2, ys, z0)
-            ur, _ = self._project(xs + w_m / 2, ys, z0)
+            u, v = self._project(np.concatenate([xs, xs, xs - w_m / 2, xs + w_m / 2]),
+                                 np.concatenate([ys - h_m / 2, ys + h_m / 2, ys, ys]), np.concatenate([z0] * 4))
         else:
             # A standing plant: the billboard's up axis is the image of the plant's
             # vertical axis, which leans outwards away from the image centre
             # (verticals meet at the nadir); its across axis stays the image of the
             # ground X direction (horizontal).
-            ub, vb = self._project(xs, ys, z0)
-            ut, vt = self._project(xs, ys, h_m)
-            ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
-            ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
+            u, v = self._project(np.concatenate([xs, xs, xs - w_m / 2, xs + w_m / 2]), np.concatenate([ys] * 4),
+                                 np.concatenate([z0, h_m, h_m / 2, h_m / 2]))
+        (ub, ut, ul, ur), (vb, vt, _, _) = u.reshape(4, n), v.reshape(4, n)
         h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
         ch, cw = self._canvas_size
         ok = (np.isfinite(ub) & np.isfinite(vt) & np.isfinite(ul) & np.isfinite(ur)
               & (h_px >= 1.0) & (w_px >= 1.0)
               & (ub + w_px >= 0) & (ub - w_px <= cw) & (vb >= 0) & (vb - h_px <= ch))
-        return [(float(ys[i]), label, sprites[idx[i]], float(ub[i]), float(vb[i]), float(w_px[i]),
-                 float(h_px[i]), float(ut[i] - ub[i]), float(angle[i]), bool(flip[i]), tint[i], pivot)
-                for i in np.flatnonzero(ok)]
+        sel = np.flatnonzero(ok)
+        ub, vb, w_px, h_px, lean_px, idx = ub[sel], vb[sel], w_px[sel], h_px[sel], (ut - ub)[sel], idx[sel]
+        angle, flip, tint = angle[sel], flip[sel], np.asarray(tint, np.float32)[sel]
+        # where each lands on the canvas, for _place and the batched pastes
+        level, M, box = billboard_geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot, idx,
+                                           _level_table(sprites), self._canvas_size)
+        geom = [(sprites[k].levels[j], M[i], *box[i].tolist()) if box[i, 2] else None
+                for i, (k, j) in enumerate(zip(idx.tolist(), level.tolist()))]
+        return [(y, label, sprites[k], u, v, w, h, lean, a, f, tint[i], pivot, g)
+                for i, (y, k, u, v, w, h, lean, a, f, g) in enumerate(zip(
+                    ys[sel].tolist(), idx.tolist(), ub.tolist(), vb.tolist(), w_px.tolist(), h_px.tolist(),
+                    lean_px.tolist(), angle.tolist(), flip.tolist(), geom))]
 
     def _weed_items(self, rng, offset_m, tan_yaw, inter_row, placed=None):
         """Weeds in the inter-row until they cover ``weed_cover`` of its pixels.
 
-        ``placed``, a dict, receives each weed's :meth:`_place` by ``id(item)``,
+        ``placed``, a dict, receives each weed's warped patch by ``id(item)``,
         for :meth:`_paint_view` to paint it without warping it again.
         """
         placed = {} if placed is None else placed
@@ -774,18 +810,20 @@ class FieldTwin:
             low, high = self.weed_diameter_m
             w_m = low + (high - low) * rng.random(batch) ** 2  # ground diameter of the weed, most of them small
             idx = rng.integers(len(self._weeds), size=batch)
-            aspect = np.array([self._weeds[i].aspect for i in idx])
+            aspect = self._weed_aspect[idx]
             h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance
             new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
-            for it in new:
-                placed[id(it)] = self._place(it, covered.shape)   # painted again, from here, in the view
-                area += self._paint(None, covered, it, placed[id(it)], count_in=inter_row)
+            drawn = [it for it in new if it[12] is not None]
+            patches = [_warp(it[12]) for it in drawn]
+            for it, patch in zip(drawn, patches):
+                placed[id(it)] = patch          # painted again, from here, in the view
+            area += paste_patch_labels(covered, patches, [it[12][2:] for it in drawn], 2, inter_row)
             items += new
             if area >= target * n_inter:
                 break
             # grow the batch as we learn how much one weed covers
             per_weed = max(area / max(len(items), 1), 1.0)
-            batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
+            batch = int(min(max((target * n_inter - area) / per_weed * 0.7, 4), 400))   # np.clip's, cheaper
         return items, area
 
     def _paint(self, rgb, label, item, placed=None, count_in=None) -> int:
@@ -806,47 +844,29 @@ class FieldTwin:
 
     def _place(self, item, shape):
         """Where one billboard lands on a canvas of ``shape``: (x0, y0, patch), or False when none of
-        it does (``patch``: the affine warp of its pyramid level, RGBA, cropped to the canvas)."""
-        _, lab, sprite, ub, vb, w_px, h_px, lean_px, angle, flip, tint, pivot = item
-        src = sprite.level_for(h_px)
-        sh, sw = src.shape[:2]
-        a = math.radians(angle)
-        ca, sa = math.cos(a), math.sin(a)
-        fl = -1.0 if flip else 1.0
-        # sprite pixel (c, r), base at (sw/2, sh): across axis to image horizontal,
-        # up axis along the plant's leaning vertical, then put at (ub, vb); a small
-        # random rotation about the sowing point, ``pivot`` of the height above the
-        # base (section 2.4: "slight random rotation" of each plant about its place)
-        up_u, up_v = lean_px, -math.sqrt(max(h_px * h_px - lean_px * lean_px, 0.0))
-        # A = R(angle) @ A0 and t = at - A @ turn, in Python floats (2 x 2: numpy costs more in calls
-        # than it saves): ``turn``, the sprite point the rotation keeps in place, is its sowing point
-        # (``pivot`` of its height above the base), and ``at`` where A0 alone puts it
-        a00, a01, a11 = fl * w_px / sw, -up_u / sh, -up_v / sh
-        m00, m01 = ca * a00, ca * a01 - sa * a11
-        m10, m11 = sa * a00, sa * a01 + ca * a11
-        hw = sw / 2.0
-        if pivot:
-            fh = sh * (1.0 - pivot)
-            at_u, at_v = ub - a01 * sh * pivot, vb - a11 * sh * pivot
-        else:
-            fh, at_u, at_v = float(sh), ub, vb
-        t0 = at_u - (m00 * hw + m01 * fh)
-        t1 = at_v - (m10 * hw + m11 * fh)
-        cu = (t0, m00 * sw + t0, m00 * sw + m01 * sh + t0, m01 * sh + t0)
-        cv = (t1, m10 * sw + t1, m10 * sw + m11 * sh + t1, m11 * sh + t1)
-        ch, cw = shape
-        x0 = max(int(math.floor(min(cu))), 0)
-        x1 = min(int(math.ceil(max(cu))) + 1, cw)
-        y0 = max(int(math.floor(min(cv))), 0)
-        y1 = min(int(math.ceil(max(cv))) + 1, ch)
-        if x1 <= x0 or y1 <= y0:
+        it does (``patch``: the affine warp of its pyramid level, RGBA, cropped to the canvas).
+
+        The warp itself is worked out for the twin's canvas by :meth:`_billboards`
+        (:func:`~rowlib.twin._composite.billboard_geometry`: a small random
+        rotation about the sowing point, section 2.4); ``shape`` must be the canvas's.
+        """
+        if tuple(shape) != self._canvas_size:
+            raise ValueError(f"shape must be the canvas size {self._canvas_size}, got {shape=}")
+        geom = item[12]
+        if geom is None:
             return False
-        M = np.array([[m00, m01, t0 - x0], [m10, m11, t1 - y0]])
-        patch = cv2.warpAffine(src, M, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
+        patch = _warp(geom)
         if not any_opaque(patch):
             return False
-        return x0, y0, patch
+        return geom[2], geom[3], patch
+
+    @cached_property
+    def _canvas_grid(self):
+        """Row and column of every canvas pixel, two (ch, cw) float32 arrays (read-only)."""
+        ch, cw = self._canvas_size
+        grid = np.mgrid[0:ch, 0:cw].astype(np.float32)
+        grid.flags.writeable = False
+        return grid[0], grid[1]
 
     def _light(self, rgb, rng):
         """Partial shadow (a soft-edged half-plane) and light flare, in place."""
@@ -856,18 +876,16 @@ class FieldTwin:
         if rng.random() < 0.5:
             shade = True
             ang = rng.uniform(0, 2 * math.pi)
-            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+            yy, xx = self._canvas_grid
             d = (xx - rng.uniform(0, cw)) * math.cos(ang) + (yy - rng.uniform(0, ch)) * math.sin(ang)
             edge = 0.5 * (1.0 + np.tanh(d / (2.0 * rng.uniform(3, 15))))  # soft edge, no overflow
             depth = rng.uniform(0.35, 0.6)
             gain *= 1.0 - depth * edge
-            # shade is lit by the blue sky: cooler
-            cool = np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
-            rgb *= cool
+            shade_cool(rgb, edge)       # shade is lit by the blue sky: cooler
         if rng.random() < 0.3:
             flare = True
             fx, fy = rng.uniform(0, cw), rng.uniform(0, ch * 0.4)
-            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+            yy, xx = self._canvas_grid
             r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / (rng.uniform(0.2, 0.5) * cw) ** 2
             add = rng.uniform(40, 90) * np.exp(-r2)
             rgb += add[..., None]
