@@ -9,7 +9,7 @@ time. Run it on two commits, one after the other, and compare: the hashes
 must be equal; the times are a ratio only when measured in the same minutes
 (the machine is shared and noisy).
 
-    python bench/render.py              # 24 frames and a 1 s drive
+    python bench/render.py              # 24 frames and a 1 s drive; then ms per frame by crop and condition
     python bench/render.py --frames 2   # fewer frames per condition
 """
 
@@ -35,19 +35,23 @@ def main(argv=None) -> int:
     if args.frames < 1:
         parser.error(f"--frames must be at least 1, got {args.frames}")
     digest, render_s, n = hashlib.sha1(), 0.0, 0
+    per_condition = {}
     for crop in ("maize", "soybean"):
         for condition in CONDITIONS:
             # the twin of the sweeps' data set of this crop and condition
             twin = FieldTwin(Camera.paper(), Crop.by_name(crop), Sweep(crop, condition, (0.0,)).twin_config())
             digest.update(np.asarray(twin.crop_tint()).tobytes())
+            condition_s = 0.0
             for index in range(args.frames):
                 t0 = time.perf_counter()
                 frame = twin.render(0.03 * index - 0.05, index=index)
-                render_s += time.perf_counter() - t0
+                condition_s += time.perf_counter() - t0
                 n += 1
                 for array in (frame.rgb, frame.mask_crop, frame.mask_weed):
                     digest.update(array.tobytes())
                 digest.update(repr(sorted(frame.params.items())).encode())
+            render_s += condition_s
+            per_condition[f"{crop} {condition}"] = 1000 * condition_s / args.frames
     twin = FieldTwin(Camera.paper(), Crop.soybean(), seed=3, weed_cover=0.3)
     t0 = time.perf_counter()
     drive = twin.drive(lambda t: 0.02 * t, 1.5, 10.0, 1.0)
@@ -56,6 +60,8 @@ def main(argv=None) -> int:
         digest.update(frame.tobytes())
     print(f"sha1 {digest.hexdigest()}")
     print(f"{n} frames: {1000 * render_s / n:.1f} ms per frame; drive of {len(drive.frames)} frames: {drive_s:.2f} s")
+    for name, ms in per_condition.items():
+        print(f"  {name}: {ms:.1f} ms per frame")
     return 0
 
 

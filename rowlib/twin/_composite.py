@@ -20,8 +20,10 @@ A pixel of a warped RGBA patch is opaque when its alpha is above 127.
 
 from __future__ import annotations
 
+import itertools
 import math
 
+import cv2
 import numpy as np
 
 try:  # numba is optional: the numpy functions below give the same frames
@@ -30,8 +32,8 @@ try:  # numba is optional: the numpy functions below give the same frames
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "add_noise_u8", "any_opaque", "billboard_geometry", "paste", "paste_label", "paste_patches",
-           "paste_patch_labels", "pinhole_projection", "shade_cool", "soil_canvas"]
+__all__ = ["HAVE_NUMBA", "Billboards", "add_noise_u8", "any_opaque", "billboard_geometry", "paste", "paste_label", "paste_patches",
+           "paste_patch_labels", "pinhole_projection", "shade_cool", "soil_canvas", "billboard_corners"]
 
 _OPAQUE = 127
 
@@ -165,8 +167,8 @@ if HAVE_NUMBA:
     _geometry_numba = njit(**_JIT)(_geometry)
 
     @njit(**_JIT)
-    def _paste_patches_numba(rgb, label, flat, offsets, box, values, tints):
-        for i in range(offsets.shape[0]):
+    def _paste_patches_numba(rgb, label, flat, offsets, box, values, tints, order):
+        for i in order:
             o, x0, y0, w, h = offsets[i], box[i, 0], box[i, 1], box[i, 2], box[i, 3]
             value, t0, t1, t2 = values[i], tints[i, 0], tints[i, 1], tints[i, 2]
             for r in range(h):
@@ -231,15 +233,14 @@ def pinhole_projection(camera):
     the pixels are the same bit for bit (the tests compare them), without
     the Jacobians that ``cv2.projectPoints`` works out for every point, which
     cost most of its time. NaN for points behind the camera, as there.
+    ``project.params`` holds the numbers, for :func:`billboard_corners`.
     """
-    import cv2
-
     rvec, tvec = camera._rvec_tvec
-    R = cv2.Rodrigues(rvec)[0]
-    t = np.asarray(tvec, float).ravel()
+    R = np.ascontiguousarray(cv2.Rodrigues(rvec)[0], float)
+    t = np.ascontiguousarray(np.asarray(tvec, float).ravel())
     K = camera.K
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    axis, height_m = camera.R[2], camera.height_m
+    fx, fy, cx, cy = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    axis, height_m = np.ascontiguousarray(camera.R[2], float), float(camera.height_m)
 
     def project(X, Y, Z):
         X, Y, Z = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (X, Y, Z)))
@@ -259,7 +260,80 @@ def pinhole_projection(camera):
         v[behind] = np.nan
         return u, v
 
+    project.params = (R, t, fx, fy, cx, cy, axis, height_m)
     return project
+
+
+def _corners_numpy(xs, ys, h_m, w_m, flat, project, margin, canvas_shape):
+    z0 = np.zeros(xs.size)
+    if flat:
+        X = np.concatenate([xs, xs, xs - w_m / 2, xs + w_m / 2])
+        Y, Z = np.concatenate([ys - h_m / 2, ys + h_m / 2, ys, ys]), np.concatenate([z0] * 4)
+    else:
+        X = np.concatenate([xs, xs, xs - w_m / 2, xs + w_m / 2])
+        Y, Z = np.concatenate([ys] * 4), np.concatenate([z0, h_m, h_m / 2, h_m / 2])
+    u, v = project(X, Y, Z)
+    u, v = u + margin[0], v + margin[1]
+    (ub, ut, ul, ur), (vb, vt, _, _) = u.reshape(4, xs.size), v.reshape(4, xs.size)
+    h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
+    ch, cw = canvas_shape
+    ok = (np.isfinite(ub) & np.isfinite(vt) & np.isfinite(ul) & np.isfinite(ur)
+          & (h_px >= 1.0) & (w_px >= 1.0)
+          & (ub + w_px >= 0) & (ub - w_px <= cw) & (vb >= 0) & (vb - h_px <= ch))
+    return ub, vb, w_px, h_px, ut - ub, ok
+
+
+if HAVE_NUMBA:
+    @njit(**_JIT)
+    def _pixel(X, Y, Z, R, t, fx, fy, cx, cy, axis, height_m, mx, my):
+        # _corners_numpy's projection of one point: pinhole_projection's operations, then the margin
+        if X * axis[0] + Y * axis[1] + (Z - height_m) * axis[2] <= 0:
+            return np.nan, np.nan
+        x = R[0, 0] * X + R[0, 1] * Y + R[0, 2] * Z + t[0]
+        y = R[1, 0] * X + R[1, 1] * Y + R[1, 2] * Z + t[1]
+        z = R[2, 0] * X + R[2, 1] * Y + R[2, 2] * Z + t[2]
+        inv_z = 1.0 / z if z != 0 else 1.0
+        return (x * inv_z) * fx + cx + mx, (y * inv_z) * fy + cy + my
+
+    @njit(**_JIT)
+    def _corners_numba(xs, ys, h_m, w_m, flat, R, t, fx, fy, cx, cy, axis, height_m, mx, my, ch, cw,
+                       ub, vb, w_px, h_px, lean_px, ok):
+        for i in range(xs.shape[0]):
+            x, y, h, w = xs[i], ys[i], h_m[i], w_m[i]
+            if flat:
+                u0, v0 = _pixel(x, y - h / 2, 0.0, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+                u1, v1 = _pixel(x, y + h / 2, 0.0, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+                ul, _ = _pixel(x - w / 2, y, 0.0, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+                ur, _ = _pixel(x + w / 2, y, 0.0, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+            else:
+                u0, v0 = _pixel(x, y, 0.0, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+                u1, v1 = _pixel(x, y, h, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+                ul, _ = _pixel(x - w / 2, y, h / 2, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+                ur, _ = _pixel(x + w / 2, y, h / 2, R, t, fx, fy, cx, cy, axis, height_m, mx, my)
+            hp, wp = np.hypot(u1 - u0, v0 - v1), ur - ul
+            ub[i], vb[i], w_px[i], h_px[i], lean_px[i] = u0, v0, wp, hp, u1 - u0
+            ok[i] = (np.isfinite(u0) and np.isfinite(v1) and np.isfinite(ul) and np.isfinite(ur)
+                     and hp >= 1.0 and wp >= 1.0
+                     and u0 + wp >= 0 and u0 - wp <= cw and v0 >= 0 and v0 - hp <= ch)
+
+
+def billboard_corners(xs, ys, h_m, w_m, flat: bool, project, margin, canvas_shape):
+    """Base point, width, height and lean (canvas pixels) of n billboards, and which reach the canvas.
+
+    A flat billboard lies on the ground, ``h_m`` along the row centred on
+    (xs, ys) and ``w_m`` across; a standing one rises ``h_m`` from (xs, ys).
+    ``project`` is a :func:`pinhole_projection`, ``margin`` the canvas's
+    (mx, my) margin. Returns ``ub, vb, w_px, h_px, lean_px, ok``, (n,)
+    arrays (``ok`` bool): those of the twin's ``_billboards``.
+    """
+    xs, ys, h_m, w_m = (np.ascontiguousarray(a, float) for a in (xs, ys, h_m, w_m))
+    if not HAVE_NUMBA:
+        return _corners_numpy(xs, ys, h_m, w_m, flat, project, margin, canvas_shape)
+    n = xs.size
+    out = tuple(np.empty(n) for _ in range(5)) + (np.empty(n, np.bool_),)
+    _corners_numba(xs, ys, h_m, w_m, bool(flat), *project.params, float(margin[0]), float(margin[1]),
+                   int(canvas_shape[0]), int(canvas_shape[1]), *out)
+    return out
 
 
 def billboard_geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot: float, sprite, levels, canvas_shape):
@@ -297,43 +371,120 @@ def billboard_geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot: float, s
     return level, M, box
 
 
-def _flatten(patches):
-    """One uint8 buffer of RGBA patches and where each begins."""
-    sizes = np.fromiter((p.size for p in patches), np.int64, len(patches))
-    offsets = np.zeros(len(patches), np.int64)
-    np.cumsum(sizes[:-1], out=offsets[1:])
-    flat = np.concatenate([p.reshape(-1) for p in patches]) if patches else np.zeros(0, np.uint8)
-    return flat, offsets
+class Billboards(list):
+    """Billboards (the twin's item tuples, in order) with their warped RGBA patches in one buffer.
 
-
-def paste_patches(rgb, label, patches, box, values, tints) -> None:
-    """Paste RGBA ``patches`` in turn, each as :func:`paste` at ``box[i, :2]`` with ``values[i]`` and ``tints[i]``.
-
-    ``patches`` is a list of (h, w, 4) uint8 arrays, ``box`` an (n, 4) int
-    array ``(x0, y0, w, h)``, ``values`` (n,) uint8, ``tints`` (n, 3)
-    float32; later patches cover earlier ones.
+    A list, so that it counts, iterates and sorts as the twin's list of
+    items did; beside it, one row per item: ``depth`` (ground distance),
+    ``labels`` (1 crop, 2 weed), ``box`` (x0, y0, width, height on the
+    canvas; width 0 for a billboard none of which reaches it), ``tints``
+    (float32) and where its patch begins in ``flat``. ``a + b`` of two joins
+    them (:meth:`join`), so the pastes of many batches stay one call.
     """
-    if not len(patches):
+
+    __slots__ = ("depth", "labels", "box", "tints", "flat", "offsets")
+
+    @classmethod
+    def warp(cls, sources, M, box, depth, label: int, tints):
+        """Empty :class:`Billboards` with the patch of each of n warped from ``sources[i]`` by ``M[i]`` into ``box[i]``,
+        and the list of those patches ((h, w, 4) views of the buffer; None where ``sources[i]`` is None).
+
+        Each patch is the ``cv2.warpAffine`` (bilinear, transparent outside)
+        that the twin has always pasted, written straight into the shared
+        buffer; the caller then fills the list with the n item tuples.
+        """
+        out = cls()
+        out.depth, out.box, out.tints = np.asarray(depth, float), np.asarray(box, np.int64), tints
+        out.labels = np.full(len(sources), label, np.uint8)
+        sizes = out.box[:, 2] * out.box[:, 3] * 4
+        out.offsets = np.zeros(len(sources), np.int64)
+        np.cumsum(sizes[:-1], out=out.offsets[1:])
+        out.flat = np.empty(int(sizes.sum()), np.uint8)
+        flat, warp, linear, constant = out.flat, cv2.warpAffine, cv2.INTER_LINEAR, cv2.BORDER_CONSTANT
+        patches = []
+        for src, m, (_, _, w, h), o in zip(sources, M, out.box.tolist(), out.offsets.tolist()):
+            if src is None:
+                patches.append(None)
+            else:
+                patches.append(warp(src, m, (w, h), flat[o:o + w * h * 4].reshape(h, w, 4), linear, constant, 0))
+        return out, patches
+
+    @classmethod
+    def join(cls, parts):
+        """One :class:`Billboards` of ``parts`` (each a :class:`Billboards`), in order."""
+        parts = [p for p in parts if len(p)]
+        out = cls(itertools.chain.from_iterable(parts))
+        if not parts:
+            out.depth, out.labels, out.box = np.zeros(0), np.zeros(0, np.uint8), np.zeros((0, 4), np.int64)
+            out.tints, out.flat, out.offsets = np.zeros((0, 3), np.float32), np.zeros(0, np.uint8), np.zeros(0, np.int64)
+            return out
+        starts = np.cumsum([0] + [p.flat.size for p in parts[:-1]])
+        out.offsets = np.concatenate([p.offsets + start for p, start in zip(parts, starts)])
+        for name in ("depth", "labels", "box", "tints", "flat"):
+            setattr(out, name, np.concatenate([getattr(p, name) for p in parts]))
+        return out
+
+    @classmethod
+    def of(cls, items):
+        """A :class:`Billboards` of item tuples from several lists (their patches copied into one buffer)."""
+        out = cls(items)
+        n = len(out)
+        placed = [it[12] for it in out]
+        out.depth = np.array([it[0] for it in out], float).reshape(n)
+        out.labels = np.array([it[1] for it in out], np.uint8).reshape(n)
+        out.tints = np.array([it[10] for it in out], np.float32).reshape(n, 3)
+        out.box = np.array([(0, 0, 0, 0) if p is None else (p[0], p[1], p[2].shape[1], p[2].shape[0])
+                            for p in placed], np.int64).reshape(n, 4)
+        patches = [p[2].reshape(-1) for p in placed if p is not None]
+        out.flat = np.concatenate(patches) if patches else np.zeros(0, np.uint8)
+        sizes = out.box[:, 2] * out.box[:, 3] * 4
+        out.offsets = np.zeros(n, np.int64)
+        np.cumsum(sizes[:-1], out=out.offsets[1:])
+        return out
+
+    def __add__(self, other):
+        if isinstance(other, Billboards):
+            return Billboards.join([self, other])
+        return list(self) + list(other)
+
+    def patch(self, i: int):
+        """The warped (h, w, 4) RGBA patch of billboard ``i``."""
+        _, _, w, h = self.box[i].tolist()
+        o = int(self.offsets[i])
+        return self.flat[o:o + w * h * 4].reshape(h, w, 4)
+
+
+def paste_patches(rgb, label, billboards: Billboards) -> None:
+    """Paste ``billboards`` far to near into ``rgb`` and ``label``, each as :func:`paste` with its label and tint.
+
+    Far to near: by decreasing depth, billboards of equal depth in their
+    order (the stable sort of ``sorted(items, key=lambda it: -it[0])``).
+    """
+    if not len(billboards):
         return
+    order = np.argsort(-billboards.depth, kind="stable")
     if HAVE_NUMBA:
-        flat, offsets = _flatten(patches)
-        _paste_patches_numba(rgb, label, flat, offsets, np.ascontiguousarray(box, np.int64),
-                             np.ascontiguousarray(values, np.uint8), np.ascontiguousarray(tints, np.float32))
+        _paste_patches_numba(rgb, label, billboards.flat, billboards.offsets, billboards.box, billboards.labels,
+                             billboards.tints, order)
         return
-    for patch, (x0, y0, _, _), value, tint in zip(patches, box, values, tints):
-        _paste_numpy(rgb, label, x0, y0, patch, value, np.asarray(tint, np.float32))
+    for i in order.tolist():
+        x0, y0, w, _ = billboards.box[i].tolist()
+        if w:
+            _paste_numpy(rgb, label, x0, y0, billboards.patch(i), billboards.labels[i], billboards.tints[i])
 
 
-def paste_patch_labels(label, patches, box, value: int, count_in) -> int:
-    """Paste the opaque pixels of ``patches`` in turn into ``label`` as :func:`paste_label`; the newly covered total."""
-    if not len(patches):
+def paste_patch_labels(label, billboards: Billboards, value: int, count_in) -> int:
+    """Paste ``billboards`` in their order into ``label`` as :func:`paste_label`; the newly covered total."""
+    if not len(billboards):
         return 0
     if HAVE_NUMBA:
-        flat, offsets = _flatten(patches)
-        return int(_paste_patch_labels_numba(label, flat, offsets, np.ascontiguousarray(box, np.int64), value,
+        return int(_paste_patch_labels_numba(label, billboards.flat, billboards.offsets, billboards.box, value,
                                              count_in))
-    return sum(_paste_label_numpy(label, x0, y0, patch, value, count_in)
-               for patch, (x0, y0, _, _) in zip(patches, box))
+    new = 0
+    for i, (x0, y0, w, _) in enumerate(billboards.box.tolist()):
+        if w:
+            new += _paste_label_numpy(label, x0, y0, billboards.patch(i), value, count_in)
+    return new
 
 
 def soil_canvas(base, coarse, fine, haze):

@@ -48,8 +48,8 @@ from .._validate import (check_below, check_choice, check_finite, check_fraction
 from ..camera import Camera
 from ..crop import Crop
 from ..segmentation import target_tint
-from ._composite import (add_noise_u8, any_opaque, billboard_geometry, paste, paste_label, paste_patch_labels,
-                         paste_patches, pinhole_projection, shade_cool, soil_canvas)
+from ._composite import (Billboards, add_noise_u8, any_opaque, billboard_corners, billboard_geometry, paste,
+                         paste_label, paste_patch_labels, paste_patches, pinhole_projection, shade_cool, soil_canvas)
 
 __all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "GROUND_PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set"]
@@ -293,12 +293,6 @@ def _level_table(sprites: tuple) -> tuple:
     return heights, widths, n_levels
 
 
-def _warp(geom):
-    """The RGBA patch of a billboard placed by :meth:`FieldTwin._billboards` (``geom``: its last field)."""
-    src, M, _, _, w, h = geom
-    return cv2.warpAffine(src, M, (w, h), None, cv2.INTER_LINEAR, cv2.BORDER_CONSTANT, 0)
-
-
 def _mirror_union(rgba: np.ndarray) -> np.ndarray:
     """An RGBA sprite together with its left-right mirror image (the sprite's own pixels on top)."""
     mirror = rgba[:, ::-1]
@@ -453,10 +447,9 @@ class FieldTwin:
         inter_row = self._inter_row(offset_m, tan_yaw)
 
         plants, counts = self._plant_items(rng, offset_m, tan_yaw)
-        placed = {}                      # the weeds' placements, computed once
-        weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row, placed)
+        weeds, weed_area = self._weed_items(rng, offset_m, tan_yaw, inter_row)
 
-        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng, placed)
+        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng)
 
         n_inter = max(int(inter_row.sum()), 1)
         params = dict(
@@ -480,19 +473,18 @@ class FieldTwin:
         dist_row = self.crop.distance_to_rows_m(row_x)
         return np.isfinite(self._ground_Y) & (dist_row > self.crop.plant_width_m / 2)
 
-    def _paint_view(self, rgb, items, rng, placed=None):
+    def _paint_view(self, rgb, items, rng):
         """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
 
         Parameters
         ----------
         rgb : (ch, cw, 3) float32 ndarray
             The canvas with its soil, painted in place.
-        items : list
-            Billboards (see :meth:`_billboards`), in any order.
+        items : Billboards or list
+            Billboards (see :meth:`_billboards`), in any order; a plain list
+            of their items is joined first.
         rng : numpy.random.Generator
             Draws the shade, the flare and the sensor noise.
-        placed : dict, optional
-            The warped patch of some items by ``id(item)``, already computed.
 
         Returns
         -------
@@ -502,14 +494,10 @@ class FieldTwin:
         shade, flare : bool
         """
         ch, cw = self._canvas_size
-        items = sorted(items, key=lambda it: -it[0])  # far to near
         label = np.zeros((ch, cw), np.uint8)  # 1 crop, 2 weed
-        placed = {} if placed is None else placed
-        drawn = [it for it in items if it[12] is not None]
-        patches = [placed.get(id(it)) for it in drawn]
-        patches = [_warp(it[12]) if patch is None else patch for it, patch in zip(drawn, patches)]
-        paste_patches(rgb, label, patches, [it[12][2:] for it in drawn], [it[1] for it in drawn],
-                      [it[10] for it in drawn])
+        if not isinstance(items, Billboards):
+            items = Billboards.of(items)
+        paste_patches(rgb, label, items)      # far to near
 
         shade = flare = False
         if self.shading:
@@ -722,7 +710,7 @@ class FieldTwin:
         """Billboards at ground (xs, ys), their rotation, flip and tint drawn from ``rng`` (see :meth:`_billboards`)."""
         n = xs.size
         if n == 0:
-            return []
+            return Billboards.join([])
         angle, flip, tint = self._looks(rng, n, label)
         return self._billboards(xs, ys, h_m, w_m, sprites, idx, label, angle, flip, tint)
 
@@ -741,64 +729,50 @@ class FieldTwin:
         ``pivot`` is where along its height, from its base, a billboard turns
         by its small random rotation: at its sowing point (the middle of a
         flat plant, the base of a standing one or of a weed). ``tint`` is
-        float32. ``geom`` is where it lands on the canvas: (pyramid level,
-        2 x 3 affine warp, x0, y0, width, height), None when nothing of it
-        does. Only the billboards that reach the canvas are returned.
+        float32. ``geom`` is where it lands on the canvas: (x0, y0, its warped
+        RGBA patch), None when nothing of it does. Only the billboards that
+        reach the canvas are returned, as :class:`~rowlib.twin._composite.Billboards`.
         """
         n = xs.size
         if n == 0:
-            return []
-        z0 = np.zeros(n)
+            return Billboards.join([])
         flat = label == 1 and self.plants in GROUND_PLANT_MODELS
         pivot = 0.5 if flat else 0.0
-        # base, top, left and right of every billboard projected in one call (each point on its own)
-        if flat:
-            # The paper's two-dimensional twin: the plant image lies on the ground,
-            # foreshortened by the perspective like the soil, its length h along the
-            # row centred on the sowing point and its width w across.
-            u, v = self._project(np.concatenate([xs, xs, xs - w_m / 2, xs + w_m / 2]),
-                                 np.concatenate([ys - h_m / 2, ys + h_m / 2, ys, ys]), np.concatenate([z0] * 4))
-        else:
-            # A standing plant: the billboard's up axis is the image of the plant's
-            # vertical axis, which leans outwards away from the image centre
-            # (verticals meet at the nadir); its across axis stays the image of the
-            # ground X direction (horizontal).
-            u, v = self._project(np.concatenate([xs, xs, xs - w_m / 2, xs + w_m / 2]), np.concatenate([ys] * 4),
-                                 np.concatenate([z0, h_m, h_m / 2, h_m / 2]))
-        (ub, ut, ul, ur), (vb, vt, _, _) = u.reshape(4, n), v.reshape(4, n)
-        h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
-        ch, cw = self._canvas_size
-        ok = (np.isfinite(ub) & np.isfinite(vt) & np.isfinite(ul) & np.isfinite(ur)
-              & (h_px >= 1.0) & (w_px >= 1.0)
-              & (ub + w_px >= 0) & (ub - w_px <= cw) & (vb >= 0) & (vb - h_px <= ch))
+        # The paper's two-dimensional twin (flat): the plant image lies on the ground,
+        # foreshortened by the perspective like the soil, its length h along the row
+        # centred on the sowing point and its width w across. A standing plant: the
+        # billboard's up axis is the image of the plant's vertical axis, which leans
+        # outwards away from the image centre (verticals meet at the nadir); its across
+        # axis stays the image of the ground X direction (horizontal).
+        ub, vb, w_px, h_px, lean_px, ok = billboard_corners(xs, ys, h_m, w_m, flat, self._pinhole, self._margin,
+                                                            self._canvas_size)
         sel = np.flatnonzero(ok)
-        ub, vb, w_px, h_px, lean_px, idx = ub[sel], vb[sel], w_px[sel], h_px[sel], (ut - ub)[sel], idx[sel]
+        ub, vb, w_px, h_px, lean_px, idx = ub[sel], vb[sel], w_px[sel], h_px[sel], lean_px[sel], idx[sel]
         angle, flip, tint = angle[sel], flip[sel], np.asarray(tint, np.float32)[sel]
         # where each lands on the canvas, for _place and the batched pastes
         level, M, box = billboard_geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot, idx,
                                            _level_table(sprites), self._canvas_size)
-        geom = [(sprites[k].levels[j], M[i], *box[i].tolist()) if box[i, 2] else None
-                for i, (k, j) in enumerate(zip(idx.tolist(), level.tolist()))]
-        return [(y, label, sprites[k], u, v, w, h, lean, a, f, tint[i], pivot, g)
-                for i, (y, k, u, v, w, h, lean, a, f, g) in enumerate(zip(
-                    ys[sel].tolist(), idx.tolist(), ub.tolist(), vb.tolist(), w_px.tolist(), h_px.tolist(),
-                    lean_px.tolist(), angle.tolist(), flip.tolist(), geom))]
+        drawn = (box[:, 2] > 0).tolist()
+        sources = [sprites[k].levels[j] if d else None for k, j, d in zip(idx.tolist(), level.tolist(), drawn)]
+        depth = ys[sel]
+        billboards, patches = Billboards.warp(sources, M, box, depth, label, tint)
+        billboards.extend((y, label, sprites[k], u, v, w, h, lean, a, f, tint[i], pivot,
+                           None if p is None else (x0, y0, p))
+                          for i, (y, k, u, v, w, h, lean, a, f, p, (x0, y0, _, _)) in enumerate(zip(
+                              depth.tolist(), idx.tolist(), ub.tolist(), vb.tolist(), w_px.tolist(), h_px.tolist(),
+                              lean_px.tolist(), angle.tolist(), flip.tolist(), patches, box.tolist())))
+        return billboards
 
-    def _weed_items(self, rng, offset_m, tan_yaw, inter_row, placed=None):
-        """Weeds in the inter-row until they cover ``weed_cover`` of its pixels.
-
-        ``placed``, a dict, receives each weed's warped patch by ``id(item)``,
-        for :meth:`_paint_view` to paint it without warping it again.
-        """
-        placed = {} if placed is None else placed
+    def _weed_items(self, rng, offset_m, tan_yaw, inter_row):
+        """Weeds in the inter-row until they cover ``weed_cover`` of its pixels (:class:`Billboards`, area)."""
         target = self.weed_cover
         if target <= 0:
-            return [], 0
+            return Billboards.join([]), 0
         ch, cw = self._canvas_size
         n_inter = int(inter_row.sum())
         covered = np.zeros((ch, cw), np.uint8)
         s, wid = self.crop.row_spacing_m, self.crop.plant_width_m
-        items = []
+        items, n_items = [], 0
         area = 0
         batch = 24
         for _ in range(200):
@@ -813,18 +787,15 @@ class FieldTwin:
             aspect = self._weed_aspect[idx]
             h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance
             new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
-            drawn = [it for it in new if it[12] is not None]
-            patches = [_warp(it[12]) for it in drawn]
-            for it, patch in zip(drawn, patches):
-                placed[id(it)] = patch          # painted again, from here, in the view
-            area += paste_patch_labels(covered, patches, [it[12][2:] for it in drawn], 2, inter_row)
-            items += new
+            area += paste_patch_labels(covered, new, 2, inter_row)   # painted again, as warped here, in the view
+            items.append(new)
+            n_items += len(new)
             if area >= target * n_inter:
                 break
             # grow the batch as we learn how much one weed covers
-            per_weed = max(area / max(len(items), 1), 1.0)
+            per_weed = max(area / max(n_items, 1), 1.0)
             batch = int(min(max((target * n_inter - area) / per_weed * 0.7, 4), 400))   # np.clip's, cheaper
-        return items, area
+        return Billboards.join(items), area
 
     def _paint(self, rgb, label, item, placed=None, count_in=None) -> int:
         """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known).
@@ -846,19 +817,16 @@ class FieldTwin:
         """Where one billboard lands on a canvas of ``shape``: (x0, y0, patch), or False when none of
         it does (``patch``: the affine warp of its pyramid level, RGBA, cropped to the canvas).
 
-        The warp itself is worked out for the twin's canvas by :meth:`_billboards`
+        The patch itself is warped for the twin's canvas by :meth:`_billboards`
         (:func:`~rowlib.twin._composite.billboard_geometry`: a small random
         rotation about the sowing point, section 2.4); ``shape`` must be the canvas's.
         """
         if tuple(shape) != self._canvas_size:
             raise ValueError(f"shape must be the canvas size {self._canvas_size}, got {shape=}")
-        geom = item[12]
-        if geom is None:
+        placed = item[12]
+        if placed is None or not any_opaque(placed[2]):
             return False
-        patch = _warp(geom)
-        if not any_opaque(patch):
-            return False
-        return geom[2], geom[3], patch
+        return placed
 
     @cached_property
     def _canvas_grid(self):
