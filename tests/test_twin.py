@@ -35,6 +35,48 @@ def test_compiled_paste_gives_the_numpy_frames_byte_for_byte(cam, monkeypatch):
         assert a.params == b.params and a.params["n_weeds"] > 0
 
 
+def test_pinhole_projection_is_the_cameras_bit_for_bit(cam):
+    # the twin projects its billboards without cv2.projectPoints: the same pixels, NaN behind the camera
+    rng = np.random.default_rng(0)
+    X, Y, Z = rng.uniform(-3, 3, 5000), rng.uniform(-1.0, 8.0, 5000), rng.uniform(0.0, 1.5, 5000)
+    for camera in (cam, Camera.paper().with_distortion((-0.2, 0.05, 0.0, 0.0, 0.0))):
+        u, v = _composite.pinhole_projection(camera)(X, Y, Z)
+        u_ref, v_ref = camera.ground_to_image(X, Y, Z, distorted=False)
+        assert np.isnan(u_ref).any() and np.isfinite(u_ref).any()
+        assert np.array_equal(u, u_ref, equal_nan=True) and np.array_equal(v, v_ref, equal_nan=True)
+    with pytest.raises(ValueError, match="finite"):
+        _composite.pinhole_projection(cam)([0.0, np.nan], 1.0, 0.0)
+
+
+def test_billboards_paste_far_to_near_and_in_order_at_equal_depth():
+    # three 2 x 2 opaque squares on one spot: the farthest first, then the two at equal depth in list order
+    src = [np.full((2, 2, 4), (10 * (k + 1), 0, 0, 255), np.uint8) for k in range(3)]
+    M = np.tile(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (3, 1, 1))
+    box = np.array([[1, 1, 2, 2]] * 3)
+    tints = np.ones((3, 3), np.float32)
+    for depth, expected in (([1.0, 1.0, 5.0], 20), ([5.0, 1.0, 1.0], 30), ([1.0, 5.0, 1.0], 30)):
+        billboards, patches = _composite.Billboards.warp(src, M, box, depth, 2, tints)
+        billboards.extend((d, 2, None, 0, 0, 2, 2, 0, 0, False, t, 0.0, (1, 1, p))
+                          for d, t, p in zip(depth, tints, patches))
+        rgb, label = np.zeros((4, 4, 3), np.float32), np.zeros((4, 4), np.uint8)
+        _composite.paste_patches(rgb, label, billboards)
+        assert rgb[1, 1, 0] == expected and rgb[0, 0, 0] == 0 and label[2, 2] == 2 and label[3, 3] == 0
+        # a plain list of the same items paints the same
+        rgb2, label2 = np.zeros((4, 4, 3), np.float32), np.zeros((4, 4), np.uint8)
+        _composite.paste_patches(rgb2, label2, _composite.Billboards.of(list(billboards)))
+        assert np.array_equal(rgb, rgb2) and np.array_equal(label, label2)
+
+
+def test_place_refuses_a_canvas_of_another_shape(cam):
+    twin = FieldTwin(cam, Crop.maize(), seed=0)
+    plants = twin._plant_items(twin.rng_for(0.0), 0.0, 0.0)[0]
+    item = max((it for it in plants if it[12] is not None), key=lambda it: it[12][2].size)
+    x0, y0, patch = twin._place(item, twin._canvas_size)
+    assert (x0, y0) == item[12][:2] and (patch[..., 3] > 127).any()
+    with pytest.raises(ValueError, match="canvas size"):
+        twin._place(item, (10, 10))
+
+
 def test_images_do_not_depend_on_order(cam):
     twin = FieldTwin(cam, Crop.soybean(), seed=1)
     later = list(twin.dataset([0.0, 0.05], per_offset=2))[3]

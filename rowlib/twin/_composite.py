@@ -126,8 +126,9 @@ def _shade_cool_numpy(rgb, edge):
     rgb *= np.stack([1 - 0.10 * edge, 1 - 0.03 * edge, 1 + 0.12 * edge], axis=-1)
 
 
-def _add_noise_u8_numpy(rgb, noise):
-    return np.clip(rgb + noise.astype(np.float32), 0, 255).astype(np.uint8)
+def _add_noise_u8_numpy(rgb, rng, sigma):
+    noise = rng.normal(0.0, sigma, size=rgb.shape).astype(np.float32)
+    return np.clip(rgb + noise, 0, 255).astype(np.uint8)
 
 
 if HAVE_NUMBA:
@@ -213,11 +214,13 @@ if HAVE_NUMBA:
                 rgb[r, c, 2] *= np.float32(1.0) + np.float32(0.12) * e
 
     @njit(**_JIT)
-    def _add_noise_u8_numba(rgb, noise, out):
+    def _add_noise_u8_numba(rgb, rng, sigma, out):
+        # numba's Generator.normal is numpy's (the same draws from the same bit generator, which it
+        # advances), drawn here in the C order of rng.normal(size=rgb.shape)
         for r in range(rgb.shape[0]):
             for c in range(rgb.shape[1]):
                 for k in range(3):
-                    v = rgb[r, c, k] + np.float32(noise[r, c, k])
+                    v = rgb[r, c, k] + np.float32(rng.normal(0.0, sigma))
                     # np.clip(v, 0, 255), then the truncating cast of astype(np.uint8)
                     v = min(max(v, np.float32(0.0)), np.float32(255.0))
                     out[r, c, k] = np.uint8(v)
@@ -508,13 +511,14 @@ def shade_cool(rgb, edge) -> None:
         _shade_cool_numpy(rgb, edge)
 
 
-def add_noise_u8(rgb, noise):
-    """``rgb`` (float32) plus ``noise`` (float64, as float32), clipped to 0-255 and cast to uint8 (truncating)."""
+def add_noise_u8(rgb, rng, sigma: float):
+    """``rgb`` (float32, (h, w, 3)) plus ``rng.normal(0, sigma, rgb.shape)`` as float32, clipped to 0-255 and cast
+    to uint8 (truncating): the sensor noise, drawn from ``rng`` as numpy would, without the float64 array."""
     if HAVE_NUMBA:
         out = np.empty(rgb.shape, np.uint8)
-        _add_noise_u8_numba(rgb, noise, out)
+        _add_noise_u8_numba(rgb, rng, float(sigma), out)
         return out
-    return _add_noise_u8_numpy(rgb, noise)
+    return _add_noise_u8_numpy(rgb, rng, sigma)
 
 
 def any_opaque(patch: np.ndarray) -> bool:

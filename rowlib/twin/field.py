@@ -502,7 +502,7 @@ class FieldTwin:
         shade = flare = False
         if self.shading:
             shade, flare = self._light(rgb, rng)
-        rgb = add_noise_u8(rgb, rng.normal(0.0, 2.5, size=rgb.shape))
+        rgb = add_noise_u8(rgb, rng, 2.5)      # np.clip(rgb + rng.normal(0, 2.5, rgb.shape), 0, 255) as uint8
 
         if self._maps is not None:
             rgb = cv2.remap(rgb, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
