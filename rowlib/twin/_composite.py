@@ -1,19 +1,25 @@
 """The twin's per-frame arithmetic, by numba when it is installed: billboards placed and pasted, soil, light, noise.
 
 A twin frame holds up to some 1,500 sprites (crop plants and weeds, section
-2.4); each is warped by OpenCV (:meth:`FieldTwin._place`) and then pasted
-where it is opaque. With numpy the paste costs a few array calls per sprite,
-and on these small patches the cost of the calls, not the copying, sets the
-time of a render. The compiled functions here do the same float64 geometry
-(:func:`billboard_geometry`, for a whole batch of billboards), the same copy
-and the same float32 products (:func:`paste_patches` and
-:func:`paste_patch_labels`, for many patches in one call; :func:`soil_canvas`,
-:func:`shade_cool` and :func:`add_noise_u8` over the canvas) as the numpy and
-Python code beside them, operation for operation and in the same order, so
+2.4); each is warped by OpenCV and then pasted where it is opaque. With
+numpy or plain Python, the placing and pasting cost a few calls per sprite,
+and on these small patches the cost of the calls, not the arithmetic, sets
+the time of a render. So a batch of billboards is handled at once: their
+corners projected (:func:`billboard_corners`, with :func:`pinhole_projection`,
+the camera's projection without the Jacobians of ``cv2.projectPoints``),
+their pyramid level, warp and canvas window worked out
+(:func:`billboard_geometry`), their patches warped into one buffer
+(:class:`Billboards`) and pasted in one call (:func:`paste_patches`,
+:func:`paste_patch_labels`); the canvas-wide steps are single compiled loops
+too (:func:`soil_canvas`, :func:`shade_cool`, :func:`add_noise_u8`).
+
+Every compiled function does the numpy or Python code's float operations,
+one for one and in the same order (numba neither fuses a multiply and an add
+nor reorders them), and draws the same random numbers in the same order, so
 the frames are the same byte for byte with or without numba (the tests
-compare both). OpenCV keeps the warps: its bilinear warp rounds in ways that
-depend on the processor's vector width, so no copy of it could promise the
-same bytes.
+compare both, and ``bench/render.py`` hashes them). OpenCV keeps the warps:
+its bilinear warp rounds in ways that depend on the processor's vector
+width, so no copy of it could promise the same bytes.
 
 A pixel of a warped RGBA patch is opaque when its alpha is above 127.
 """
@@ -32,8 +38,8 @@ try:  # numba is optional: the numpy functions below give the same frames
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "Billboards", "add_noise_u8", "any_opaque", "billboard_geometry", "paste", "paste_label", "paste_patches",
-           "paste_patch_labels", "pinhole_projection", "shade_cool", "soil_canvas", "billboard_corners"]
+__all__ = ["HAVE_NUMBA", "Billboards", "add_noise_u8", "any_opaque", "billboard_corners", "billboard_geometry", "paste",
+           "paste_label", "paste_patch_labels", "paste_patches", "pinhole_projection", "shade_cool", "soil_canvas"]
 
 _OPAQUE = 127
 
@@ -65,8 +71,8 @@ def _geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot, sprite, level_h, 
     """Where each billboard lands on a (ch, cw) canvas; fills ``level``, ``M`` and ``box`` in place.
 
     Billboard i uses pyramid level ``level[i]`` of its sprite ``sprite[i]``
-    (the first level whose height is nearest to ``h_px[i]`` in ratio, as
-    ``_Sprite.level_for``), warped by the affine ``M[i]`` (2 x 3, sprite to
+    (the first level whose height is nearest to ``h_px[i]`` in ratio: a
+    scale factor within 0.71-1.41, which keeps thin leaves), warped by the affine ``M[i]`` (2 x 3, sprite to
     canvas window) into the window ``box[i] = (x0, y0, width, height)``;
     width 0 when none of it reaches the canvas. Plain Python on scalars, so
     that numba compiles this very function and both give the same float64
@@ -382,7 +388,8 @@ class Billboards(list):
     ``labels`` (1 crop, 2 weed), ``box`` (x0, y0, width, height on the
     canvas; width 0 for a billboard none of which reaches it), ``tints``
     (float32) and where its patch begins in ``flat``. ``a + b`` of two joins
-    them (:meth:`join`), so the pastes of many batches stay one call.
+    them (:meth:`join`), so the pastes of many batches stay one call. The
+    rows follow the list as built: do not append to or reorder it.
     """
 
     __slots__ = ("depth", "labels", "box", "tints", "flat", "offsets")

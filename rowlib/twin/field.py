@@ -110,9 +110,16 @@ class TwinImage:
 
 
 class _Sprite:
-    """An RGBA sprite with a small pyramid for cheap, alias-free down-scaling."""
+    """An RGBA sprite with a small pyramid for cheap, alias-free down-scaling.
 
-    __slots__ = ("levels", "aspect", "_heights")
+    A billboard is warped from the level whose height is nearest to its own
+    in ratio (scale factor within 0.71-1.41, :func:`~rowlib.twin._composite.billboard_geometry`):
+    warping by a factor near 1 keeps thin leaves, where a bilinear warp that
+    halves a sprite would drop them and the plants' pixel cover would then
+    depend on the image resolution.
+    """
+
+    __slots__ = ("levels", "aspect")
 
     def __init__(self, rgba: np.ndarray):
         levels = [rgba]
@@ -122,17 +129,6 @@ class _Sprite:
                                      interpolation=cv2.INTER_AREA))
         self.levels = levels
         self.aspect = rgba.shape[1] / rgba.shape[0]
-        self._heights = [img.shape[0] for img in levels]
-
-    def level_for(self, height_px: float) -> np.ndarray:
-        """The pyramid level nearest to ``height_px`` (scale factor within 0.71-1.41).
-
-        Warping by a factor near 1 keeps thin leaves: a bilinear warp that
-        halves a sprite would drop them, and the plants' pixel cover would
-        then depend on the image resolution.
-        """
-        ratios = [abs(math.log(h / height_px)) for h in self._heights]
-        return self.levels[ratios.index(min(ratios))]     # the first of equal ratios, as np.argmin
 
 
 def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
@@ -408,11 +404,11 @@ class FieldTwin:
 
     @cached_property
     def _pinhole(self):
+        # the camera's ground_to_image(X, Y, Z, distorted=False), bit for bit, faster
         return pinhole_projection(self.camera)
 
     def _project(self, X, Y, Z):
-        # the camera's ground_to_image(X, Y, Z, distorted=False), bit for bit, faster (1-D inputs)
-        u, v = self._pinhole(X, Y, Z)
+        u, v = self.camera.ground_to_image(X, Y, Z, distorted=False)
         return u + self._margin[0], v + self._margin[1]
 
     # ------------------------------------------------------------------ public
