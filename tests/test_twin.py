@@ -55,9 +55,9 @@ def test_billboards_paste_far_to_near_and_in_order_at_equal_depth():
     box = np.array([[1, 1, 2, 2]] * 3)
     tints = np.ones((3, 3), np.float32)
     for depth, expected in (([1.0, 1.0, 5.0], 20), ([5.0, 1.0, 1.0], 30), ([1.0, 5.0, 1.0], 30)):
-        billboards, patches = _composite.Billboards.warp(src, M, box, depth, 2, tints)
-        billboards.extend((d, 2, None, 0, 0, 2, 2, 0, 0, False, t, 0.0, (1, 1, p))
-                          for d, t, p in zip(depth, tints, patches))
+        billboards = _composite.Billboards.warp(src, M, box, depth, 2, tints, lambda patches: [
+            (d, 2, None, 0, 0, 2, 2, 0, 0, False, t, 0.0, (1, 1, p)) for d, t, p in zip(depth, tints, patches)])
+        assert len(billboards) == 3 and [it[0] for it in billboards] == depth
         rgb, label = np.zeros((4, 4, 3), np.float32), np.zeros((4, 4), np.uint8)
         _composite.paste_patches(rgb, label, billboards)
         assert rgb[1, 1, 0] == expected and rgb[0, 0, 0] == 0 and label[2, 2] == 2 and label[3, 3] == 0

@@ -26,8 +26,8 @@ A pixel of a warped RGBA patch is opaque when its alpha is above 127.
 
 from __future__ import annotations
 
-import itertools
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -380,28 +380,43 @@ def billboard_geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot: float, s
     return level, M, box
 
 
-class Billboards(list):
+def _read_only(a):
+    a.flags.writeable = False
+    return a
+
+
+_NO_ROWS = tuple(_read_only(a) for a in (np.zeros(0), np.zeros(0, np.uint8), np.zeros((0, 4), np.int64),
+                                         np.zeros((0, 3), np.float32), np.zeros(0, np.uint8), np.zeros(0, np.int64)))
+
+
+class Billboards(Sequence):
     """Billboards (the twin's item tuples, in order) with their warped RGBA patches in one buffer.
 
-    A list, so that it counts, iterates and sorts as the twin's list of
-    items did; beside it, one row per item: ``depth`` (ground distance),
-    ``labels`` (1 crop, 2 weed), ``box`` (x0, y0, width, height on the
-    canvas; width 0 for a billboard none of which reaches it), ``tints``
-    (float32) and where its patch begins in ``flat``. ``a + b`` of two joins
-    them (:meth:`join`), so the pastes of many batches stay one call. The
-    rows follow the list as built: do not append to or reorder it.
+    A sequence of the item tuples, as the twin's list of items was; beside
+    it, one row per item: ``depth`` (ground distance), ``labels`` (1 crop, 2
+    weed), ``box`` (x0, y0, width, height on the canvas; width 0 for a
+    billboard none of which reaches it), ``tints`` (float32) and where its
+    patch begins in ``flat``. The pastes read only the rows, so the tuples
+    are made when first asked for. ``a + b`` of two joins them (:meth:`join`),
+    so the pastes of many batches stay one call; with a list it gives a list.
     """
 
-    __slots__ = ("depth", "labels", "box", "tints", "flat", "offsets")
+    __slots__ = ("depth", "labels", "box", "tints", "flat", "offsets", "_parts", "_items")
+
+    def __init__(self):
+        # no billboards: the rows of none (read-only arrays shared by every empty set)
+        self.depth, self.labels, self.box, self.tints, self.flat, self.offsets = _NO_ROWS
+        self._parts, self._items = [], None     # lists of items, or functions that make them
 
     @classmethod
-    def warp(cls, sources, M, box, depth, label: int, tints):
-        """Empty :class:`Billboards` with the patch of each of n warped from ``sources[i]`` by ``M[i]`` into ``box[i]``,
-        and the list of those patches ((h, w, 4) views of the buffer; None where ``sources[i]`` is None).
+    def warp(cls, sources, M, box, depth, label: int, tints, items):
+        """The billboards with the patch of each of n warped from ``sources[i]`` by ``M[i]`` into ``box[i]``.
 
         Each patch is the ``cv2.warpAffine`` (bilinear, transparent outside)
         that the twin has always pasted, written straight into the shared
-        buffer; the caller then fills the list with the n item tuples.
+        buffer. ``items(patches)`` makes the n item tuples, given the list
+        of patches ((h, w, 4) views of the buffer; None where ``sources[i]``
+        is None), when they are first asked for.
         """
         out = cls()
         out.depth, out.box, out.tints = np.asarray(depth, float), np.asarray(box, np.int64), tints
@@ -417,17 +432,17 @@ class Billboards(list):
                 patches.append(None)
             else:
                 patches.append(warp(src, m, (w, h), flat[o:o + w * h * 4].reshape(h, w, 4), linear, constant, 0))
-        return out, patches
+        out._parts = [lambda: items(patches)]
+        return out
 
     @classmethod
     def join(cls, parts):
         """One :class:`Billboards` of ``parts`` (each a :class:`Billboards`), in order."""
         parts = [p for p in parts if len(p)]
-        out = cls(itertools.chain.from_iterable(parts))
+        out = cls()
         if not parts:
-            out.depth, out.labels, out.box = np.zeros(0), np.zeros(0, np.uint8), np.zeros((0, 4), np.int64)
-            out.tints, out.flat, out.offsets = np.zeros((0, 3), np.float32), np.zeros(0, np.uint8), np.zeros(0, np.int64)
             return out
+        out._parts = [part for p in parts for part in ([p._items] if p._items is not None else p._parts)]
         starts = np.cumsum([0] + [p.flat.size for p in parts[:-1]])
         out.offsets = np.concatenate([p.offsets + start for p, start in zip(parts, starts)])
         for name in ("depth", "labels", "box", "tints", "flat"):
@@ -437,12 +452,13 @@ class Billboards(list):
     @classmethod
     def of(cls, items):
         """A :class:`Billboards` of item tuples from several lists (their patches copied into one buffer)."""
-        out = cls(items)
-        n = len(out)
-        placed = [it[12] for it in out]
-        out.depth = np.array([it[0] for it in out], float).reshape(n)
-        out.labels = np.array([it[1] for it in out], np.uint8).reshape(n)
-        out.tints = np.array([it[10] for it in out], np.float32).reshape(n, 3)
+        out = cls()
+        items = list(items)
+        n = len(items)
+        placed = [it[12] for it in items]
+        out.depth = np.array([it[0] for it in items], float).reshape(n)
+        out.labels = np.array([it[1] for it in items], np.uint8).reshape(n)
+        out.tints = np.array([it[10] for it in items], np.float32).reshape(n, 3)
         out.box = np.array([(0, 0, 0, 0) if p is None else (p[0], p[1], p[2].shape[1], p[2].shape[0])
                             for p in placed], np.int64).reshape(n, 4)
         patches = [p[2].reshape(-1) for p in placed if p is not None]
@@ -450,12 +466,31 @@ class Billboards(list):
         sizes = out.box[:, 2] * out.box[:, 3] * 4
         out.offsets = np.zeros(n, np.int64)
         np.cumsum(sizes[:-1], out=out.offsets[1:])
+        out._parts = [items]
         return out
+
+    def _list(self) -> list:
+        if self._items is None:
+            self._items = [it for part in self._parts for it in (part() if callable(part) else part)]
+            self._parts = [self._items]
+        return self._items
+
+    def __len__(self):
+        return self.depth.shape[0]
+
+    def __getitem__(self, i):
+        return self._list()[i]
+
+    def __iter__(self):
+        return iter(self._list())
 
     def __add__(self, other):
         if isinstance(other, Billboards):
             return Billboards.join([self, other])
-        return list(self) + list(other)
+        return self._list() + list(other)
+
+    def __radd__(self, other):
+        return list(other) + self._list()
 
     def patch(self, i: int):
         """The warped (h, w, 4) RGBA patch of billboard ``i``."""

@@ -751,13 +751,14 @@ class FieldTwin:
         drawn = (box[:, 2] > 0).tolist()
         sources = [sprites[k].levels[j] if d else None for k, j, d in zip(idx.tolist(), level.tolist(), drawn)]
         depth = ys[sel]
-        billboards, patches = Billboards.warp(sources, M, box, depth, label, tint)
-        billboards.extend((y, label, sprites[k], u, v, w, h, lean, a, f, tint[i], pivot,
-                           None if p is None else (x0, y0, p))
-                          for i, (y, k, u, v, w, h, lean, a, f, p, (x0, y0, _, _)) in enumerate(zip(
-                              depth.tolist(), idx.tolist(), ub.tolist(), vb.tolist(), w_px.tolist(), h_px.tolist(),
-                              lean_px.tolist(), angle.tolist(), flip.tolist(), patches, box.tolist())))
-        return billboards
+
+        def items(patches):
+            return [(y, label, sprites[k], u, v, w, h, lean, a, f, tint[i], pivot, None if p is None else (x0, y0, p))
+                    for i, (y, k, u, v, w, h, lean, a, f, p, (x0, y0, _, _)) in enumerate(zip(
+                        depth.tolist(), idx.tolist(), ub.tolist(), vb.tolist(), w_px.tolist(), h_px.tolist(),
+                        lean_px.tolist(), angle.tolist(), flip.tolist(), patches, box.tolist()))]
+
+        return Billboards.warp(sources, M, box, depth, label, tint, items)
 
     def _weed_items(self, rng, offset_m, tan_yaw, inter_row):
         """Weeds in the inter-row until they cover ``weed_cover`` of its pixels (:class:`Billboards`, area)."""
