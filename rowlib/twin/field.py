@@ -49,7 +49,8 @@ from .._validate import (check_below, check_choice, check_finite, check_fraction
 from ..camera import Camera
 from ..crop import Crop
 from ..segmentation import target_tint
-from ._composite import any_opaque, paste, paste_label
+from ._composite import (Billboards, add_noise_u8, any_opaque, billboard_corners, billboard_geometry, paste,
+                         paste_label, paste_patch_labels, paste_patches, pinhole_projection, shade_cool, soil_canvas)
 
 __all__ = ["FieldTwin", "TwinConfig", "TwinImage", "PLANTS_DIR", "PLANT_MODELS", "WEED_COVER_BASES", "YAW_DISTRIBUTIONS", "GROUND_PLANT_MODELS", "PLANT_DITHER_M", "PLANT_ROTATION_DEG",
            "WEED_DIAMETER_M", "check_weed_diameter", "load_sprite_set", "PRESETS", "PAPER_PRESET_FILE",
@@ -136,9 +137,16 @@ class TwinImage:
 
 
 class _Sprite:
-    """An RGBA sprite with a small pyramid for cheap, alias-free down-scaling."""
+    """An RGBA sprite with a small pyramid for cheap, alias-free down-scaling.
 
-    __slots__ = ("levels", "aspect", "_heights")
+    A billboard is warped from the level whose height is nearest to its own
+    in ratio (scale factor within 0.71-1.41, :func:`~rowlib.twin._composite.billboard_geometry`):
+    warping by a factor near 1 keeps thin leaves, where a bilinear warp that
+    halves a sprite would drop them and the plants' pixel cover would then
+    depend on the image resolution.
+    """
+
+    __slots__ = ("levels", "aspect")
 
     def __init__(self, rgba: np.ndarray):
         levels = [rgba]
@@ -148,17 +156,6 @@ class _Sprite:
                                      interpolation=cv2.INTER_AREA))
         self.levels = levels
         self.aspect = rgba.shape[1] / rgba.shape[0]
-        self._heights = [img.shape[0] for img in levels]
-
-    def level_for(self, height_px: float) -> np.ndarray:
-        """The pyramid level nearest to ``height_px`` (scale factor within 0.71-1.41).
-
-        Warping by a factor near 1 keeps thin leaves: a bilinear warp that
-        halves a sprite would drop them, and the plants' pixel cover would
-        then depend on the image resolution.
-        """
-        ratios = [abs(math.log(h / height_px)) for h in self._heights]
-        return self.levels[ratios.index(min(ratios))]     # the first of equal ratios, as np.argmin
 
 
 def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
@@ -433,6 +430,19 @@ def load_sprite_set(folder: str) -> tuple:
     return tuple(_Sprite(s) for s in load_sprites(folder))
 
 
+@lru_cache(maxsize=16)
+def _level_table(sprites: tuple) -> tuple:
+    """Heights and widths (n_sprites, max_levels) and level counts of a sprite set's pyramids, for
+    :func:`~rowlib.twin._composite.billboard_geometry`."""
+    n_levels = np.array([len(sp.levels) for sp in sprites], np.int64)
+    heights = np.ones((len(sprites), int(n_levels.max())), np.int64)
+    widths = np.ones_like(heights)
+    for k, sp in enumerate(sprites):
+        for j, img in enumerate(sp.levels):
+            heights[k, j], widths[k, j] = img.shape[:2]
+    return heights, widths, n_levels
+
+
 def _mirror_union(rgba: np.ndarray) -> np.ndarray:
     """An RGBA sprite together with its left-right mirror image (the sprite's own pixels on top)."""
     mirror = rgba[:, ::-1]
@@ -490,6 +500,7 @@ class FieldTwin:
         if self.mirrored_plants:
             self._plants = tuple(_Sprite(_mirror_union(sp.levels[0])) for sp in self._plants)
         self._weeds = load_sprite_set(str(self.plants_dir / "weeds"))
+        self._weed_aspect = np.array([sp.aspect for sp in self._weeds])
         self._plant_mean_aspect = float(np.mean([sp.aspect for sp in self._plants]))
         # top views keep their plants' sizes (one scale for the set): each sprite's span against the mean
         spans = np.array([max(sp.levels[0].shape[:2]) for sp in self._plants], float)
@@ -545,6 +556,11 @@ class FieldTwin:
             lateral = lateral + self.row_curvature_per_m * dy * dy
         return lateral
 
+    @cached_property
+    def _pinhole(self):
+        # the camera's ground_to_image(X, Y, Z, distorted=False), bit for bit, faster
+        return pinhole_projection(self.camera)
+
     def _project(self, X, Y, Z):
         u, v = self.camera.ground_to_image(X, Y, Z, distorted=False)
         return u + self._margin[0], v + self._margin[1]
@@ -581,10 +597,9 @@ class FieldTwin:
         inter_row = self._inter_row(offset_m, tan_yaw)
 
         plants, counts = self._plant_items(rng, offset_m, tan_yaw)
-        placed = {}                      # the weeds' placements, computed once
-        weeds, weed_area, n_basis = self._weed_items(rng, offset_m, tan_yaw, inter_row, placed, plants=plants)
+        weeds, weed_area, n_basis = self._weed_items(rng, offset_m, tan_yaw, inter_row, plants=plants)
 
-        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng, placed)
+        rgb, label, shade, flare = self._paint_view(rgb, plants + weeds, rng)
 
         params = dict(
             seed=self.seed, index=int(index), yaw_deg=yaw_deg, n_plants=len(plants), **counts,
@@ -627,19 +642,18 @@ class FieldTwin:
             inter &= np.abs(row_x) < edge_m
         return inter
 
-    def _paint_view(self, rgb, items, rng, placed=None, light=None):
+    def _paint_view(self, rgb, items, rng, light=None):
         """Paint one view: the billboards far to near on the canvas, light, sensor noise, lens.
 
         Parameters
         ----------
         rgb : (ch, cw, 3) float32 ndarray
             The canvas with its soil, painted in place.
-        items : list
-            Billboards (see :meth:`_billboards`), in any order.
+        items : Billboards or list
+            Billboards (see :meth:`_billboards`), in any order; a plain list
+            of their items is joined first.
         rng : numpy.random.Generator
             Draws the shade, the flare and the sensor noise.
-        placed : dict, optional
-            :meth:`_place` of some items by ``id(item)``, already computed.
         light : callable, optional
             ``light(rgb) -> (shade, flare)`` paints the light instead of :meth:`_light`'s
             draws from ``rng`` (the video twin's light, coherent from frame to frame).
@@ -652,17 +666,15 @@ class FieldTwin:
         shade, flare : bool
         """
         ch, cw = self._canvas_size
-        items = sorted(items, key=lambda it: -it[0])  # far to near
         label = np.zeros((ch, cw), np.uint8)  # 1 crop, 2 weed
-        placed = {} if placed is None else placed
-        for item in items:
-            self._paint(rgb, label, item, placed.get(id(item)))
+        if not isinstance(items, Billboards):
+            items = Billboards.of(items)
+        paste_patches(rgb, label, items)      # far to near
 
         shade = flare = False
         if self.shading:
             shade, flare = self._light(rgb, rng) if light is None else light(rgb)
-        noise = rng.normal(0.0, 2.5, size=rgb.shape).astype(np.float32)
-        rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
+        rgb = add_noise_u8(rgb, rng, 2.5)      # np.clip(rgb + rng.normal(0, 2.5, rgb.shape), 0, 255) as uint8
 
         if self._maps is not None:
             rgb = cv2.remap(rgb, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
@@ -810,11 +822,9 @@ class FieldTwin:
         coarse = cv2.resize(coarse, (cw, ch), interpolation=cv2.INTER_CUBIC)
         fine = rng.normal(0, 1, (ch // 2 + 1, cw // 2 + 1)).astype(np.float32)
         fine = cv2.resize(fine, (cw, ch), interpolation=cv2.INTER_LINEAR)
-        tex = 9.0 * coarse + 7.0 * fine
-        rgb = base[None, None, :] * (1.0 + tex[..., None] / 100.0)
         # brightness fades slightly with distance (haze), as in field photos
-        vv = np.linspace(1.04, 0.94, ch, dtype=np.float32)[:, None, None]
-        return rgb * vv
+        vv = np.linspace(1.04, 0.94, ch, dtype=np.float32)
+        return soil_canvas(base, coarse, fine, vv)
 
     def _plant_items(self, rng, offset_m, tan_yaw):
         crop = self.crop
@@ -878,7 +888,7 @@ class FieldTwin:
         """Billboards at ground (xs, ys), their rotation, flip and tint drawn from ``rng`` (see :meth:`_billboards`)."""
         n = xs.size
         if n == 0:
-            return []
+            return Billboards.join([])
         angle, flip, tint = self._looks(rng, n, label)
         return self._billboards(xs, ys, h_m, w_m, sprites, idx, label, angle, flip, tint)
 
@@ -891,62 +901,60 @@ class FieldTwin:
         return angle, flip, tint
 
     def _billboards(self, xs, ys, h_m, w_m, sprites, idx, label, angle, flip, tint):
-        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint, pivot).
+        """Billboards at ground (xs, ys): (depth, label, sprite, u, v, w_px, h_px, lean_px, angle, flip, tint, pivot,
+        geom).
 
         ``pivot`` is where along its height, from its base, a billboard turns
         by its small random rotation: at its sowing point (the middle of a
-        flat plant, the base of a standing one or of a weed). Only the
-        billboards that reach the canvas are returned.
+        flat plant, the base of a standing one or of a weed). ``tint`` is
+        float32. ``geom`` is where it lands on the canvas: (x0, y0, its warped
+        RGBA patch), None when nothing of it does. Only the billboards that
+        reach the canvas are returned, as :class:`~rowlib.twin._composite.Billboards`.
         """
         n = xs.size
         if n == 0:
-            return []
-        z0 = np.zeros(n)
+            return Billboards.join([])
         flat = label == 1 and self.plants in GROUND_PLANT_MODELS
         pivot = 0.5 if flat else 0.0
-        if flat:
-            # The paper's two-dimensional twin: the plant image lies on the ground,
-            # foreshortened by the perspective like the soil, its length h along the
-            # row centred on the sowing point and its width w across.
-            ub, vb = self._project(xs, ys - h_m / 2, z0)
-            ut, vt = self._project(xs, ys + h_m / 2, z0)
-            ul, _ = self._project(xs - w_m / 2, ys, z0)
-            ur, _ = self._project(xs + w_m / 2, ys, z0)
-        else:
-            # A standing plant: the billboard's up axis is the image of the plant's
-            # vertical axis, which leans outwards away from the image centre
-            # (verticals meet at the nadir); its across axis stays the image of the
-            # ground X direction (horizontal).
-            ub, vb = self._project(xs, ys, z0)
-            ut, vt = self._project(xs, ys, h_m)
-            ul, _ = self._project(xs - w_m / 2, ys, h_m / 2)
-            ur, _ = self._project(xs + w_m / 2, ys, h_m / 2)
-        h_px, w_px = np.hypot(ut - ub, vb - vt), ur - ul
-        ch, cw = self._canvas_size
-        ok = (np.isfinite(ub) & np.isfinite(vt) & np.isfinite(ul) & np.isfinite(ur)
-              & (h_px >= 1.0) & (w_px >= 1.0)
-              & (ub + w_px >= 0) & (ub - w_px <= cw) & (vb >= 0) & (vb - h_px <= ch))
-        return [(float(ys[i]), label, sprites[idx[i]], float(ub[i]), float(vb[i]), float(w_px[i]),
-                 float(h_px[i]), float(ut[i] - ub[i]), float(angle[i]), bool(flip[i]), tint[i], pivot)
-                for i in np.flatnonzero(ok)]
+        # The paper's two-dimensional twin (flat): the plant image lies on the ground,
+        # foreshortened by the perspective like the soil, its length h along the row
+        # centred on the sowing point and its width w across. A standing plant: the
+        # billboard's up axis is the image of the plant's vertical axis, which leans
+        # outwards away from the image centre (verticals meet at the nadir); its across
+        # axis stays the image of the ground X direction (horizontal).
+        ub, vb, w_px, h_px, lean_px, ok = billboard_corners(xs, ys, h_m, w_m, flat, self._pinhole, self._margin,
+                                                            self._canvas_size)
+        sel = np.flatnonzero(ok)
+        ub, vb, w_px, h_px, lean_px, idx = ub[sel], vb[sel], w_px[sel], h_px[sel], lean_px[sel], idx[sel]
+        angle, flip, tint = angle[sel], flip[sel], np.asarray(tint, np.float32)[sel]
+        # where each lands on the canvas, for _place and the batched pastes
+        level, M, box = billboard_geometry(ub, vb, w_px, h_px, lean_px, angle, flip, pivot, idx,
+                                           _level_table(sprites), self._canvas_size)
+        drawn = (box[:, 2] > 0).tolist()
+        sources = [sprites[k].levels[j] if d else None for k, j, d in zip(idx.tolist(), level.tolist(), drawn)]
+        depth = ys[sel]
 
-    def _weed_items(self, rng, offset_m, tan_yaw, inter_row, placed=None, plants=()):
+        def items(patches):
+            return [(y, label, sprites[k], u, v, w, h, lean, a, f, tint[i], pivot, None if p is None else (x0, y0, p))
+                    for i, (y, k, u, v, w, h, lean, a, f, p, (x0, y0, _, _)) in enumerate(zip(
+                        depth.tolist(), idx.tolist(), ub.tolist(), vb.tolist(), w_px.tolist(), h_px.tolist(),
+                        lean_px.tolist(), angle.tolist(), flip.tolist(), patches, box.tolist()))]
+
+        return Billboards.warp(sources, M, box, depth, label, tint, items)
+
+    def _weed_items(self, rng, offset_m, tan_yaw, inter_row, plants=()):
         """Weeds in the inter-row until they cover ``weed_cover`` of the pixels of ``weed_cover_basis``.
-
-        ``placed``, a dict, receives each weed's :meth:`_place` by ``id(item)``,
-        for :meth:`_paint_view` to paint it without warping it again (and
-        each crop plant's of ``plants`` too, when the basis is the crop).
 
         Returns
         -------
-        items : list
+        weeds : Billboards
         area : int
             Canvas pixels the weeds cover (in the inter-row for the
             ``"inter_row"`` basis, on the ground otherwise).
         n_basis : int
-            Canvas pixels of the basis: ``weed_cover`` of them is the target.
+            Canvas pixels of the basis (for the crop, those of ``plants``):
+            ``weed_cover`` of them is the target.
         """
-        placed = {} if placed is None else placed
         target = self.weed_cover
         ch, cw = self._canvas_size
         basis = self.weed_cover_basis
@@ -958,16 +966,13 @@ class FieldTwin:
             if basis == "frame":
                 n_inter = int(count_in.sum())
             else:       # the crop's pixels, as drawn (the crop is painted after and over the weeds)
-                crop_label = np.zeros((ch, cw), np.uint8)
-                n_inter = 0
-                for it in plants:
-                    placed[id(it)] = self._place(it, crop_label.shape)
-                    n_inter += self._paint(None, crop_label, it, placed[id(it)], count_in=count_in)
+                plants = plants if isinstance(plants, Billboards) else Billboards.of(plants)
+                n_inter = paste_patch_labels(np.zeros((ch, cw), np.uint8), plants, 1, count_in)
         if target <= 0:
-            return [], 0, n_inter
+            return Billboards.join([]), 0, n_inter
         covered = np.zeros((ch, cw), np.uint8)
         s, wid = self.crop.row_spacing_m, self.crop.plant_width_m
-        items = []
+        items, n_items = [], 0
         area = 0
         batch = 24
         for _ in range(200):
@@ -981,22 +986,21 @@ class FieldTwin:
             low, high = self.weed_diameter_m
             w_m = low + (high - low) * rng.random(batch) ** 2  # ground diameter of the weed, most of them small
             idx = rng.integers(len(self._weeds), size=batch)
-            aspect = np.array([self._weeds[i].aspect for i in idx])
+            aspect = self._weed_aspect[idx]
             h_m = w_m / aspect * 0.85  # keep the sprite's look at mid distance
             new = self._items(rng, xs, ys, h_m, w_m, self._weeds, idx, label=2)
             before = area
-            for it in new:
-                placed[id(it)] = self._place(it, covered.shape)   # painted again, from here, in the view
-                area += self._paint(None, covered, it, placed[id(it)], count_in=count_in)
-            items += new
+            area += paste_patch_labels(covered, new, 2, count_in)   # painted again, as warped here, in the view
+            items.append(new)
+            n_items += len(new)
             if area >= target * n_inter:
                 break
-            if basis != "inter_row" and len(new) >= 50 and (area - before) / len(new) < 0.05 * area / len(items):
+            if basis != "inter_row" and len(new) >= 50 and (area - before) / len(new) < 0.05 * area / n_items:
                 break       # new weeds land on weeds: the inter-row is full, the target is out of its reach
             # grow the batch as we learn how much one weed covers
-            per_weed = max(area / max(len(items), 1), 1.0)
-            batch = int(np.clip((target * n_inter - area) / per_weed * 0.7, 4, 400))
-        return items, area, n_inter
+            per_weed = max(area / max(n_items, 1), 1.0)
+            batch = int(min(max((target * n_inter - area) / per_weed * 0.7, 4), 400))   # np.clip's, cheaper
+        return Billboards.join(items), area, n_inter
 
     def _paint(self, rgb, label, item, placed=None, count_in=None) -> int:
         """Paste one billboard sprite into the canvas (``placed``: its :meth:`_place`, if already known).
@@ -1016,47 +1020,26 @@ class FieldTwin:
 
     def _place(self, item, shape):
         """Where one billboard lands on a canvas of ``shape``: (x0, y0, patch), or False when none of
-        it does (``patch``: the affine warp of its pyramid level, RGBA, cropped to the canvas)."""
-        _, lab, sprite, ub, vb, w_px, h_px, lean_px, angle, flip, tint, pivot = item
-        src = sprite.level_for(h_px)
-        sh, sw = src.shape[:2]
-        a = math.radians(angle)
-        ca, sa = math.cos(a), math.sin(a)
-        fl = -1.0 if flip else 1.0
-        # sprite pixel (c, r), base at (sw/2, sh): across axis to image horizontal,
-        # up axis along the plant's leaning vertical, then put at (ub, vb); a small
-        # random rotation about the sowing point, ``pivot`` of the height above the
-        # base (section 2.4: "slight random rotation" of each plant about its place)
-        up_u, up_v = lean_px, -math.sqrt(max(h_px * h_px - lean_px * lean_px, 0.0))
-        # A = R(angle) @ A0 and t = at - A @ turn, in Python floats (2 x 2: numpy costs more in calls
-        # than it saves): ``turn``, the sprite point the rotation keeps in place, is its sowing point
-        # (``pivot`` of its height above the base), and ``at`` where A0 alone puts it
-        a00, a01, a11 = fl * w_px / sw, -up_u / sh, -up_v / sh
-        m00, m01 = ca * a00, ca * a01 - sa * a11
-        m10, m11 = sa * a00, sa * a01 + ca * a11
-        hw = sw / 2.0
-        if pivot:
-            fh = sh * (1.0 - pivot)
-            at_u, at_v = ub - a01 * sh * pivot, vb - a11 * sh * pivot
-        else:
-            fh, at_u, at_v = float(sh), ub, vb
-        t0 = at_u - (m00 * hw + m01 * fh)
-        t1 = at_v - (m10 * hw + m11 * fh)
-        cu = (t0, m00 * sw + t0, m00 * sw + m01 * sh + t0, m01 * sh + t0)
-        cv = (t1, m10 * sw + t1, m10 * sw + m11 * sh + t1, m11 * sh + t1)
-        ch, cw = shape
-        x0 = max(int(math.floor(min(cu))), 0)
-        x1 = min(int(math.ceil(max(cu))) + 1, cw)
-        y0 = max(int(math.floor(min(cv))), 0)
-        y1 = min(int(math.ceil(max(cv))) + 1, ch)
-        if x1 <= x0 or y1 <= y0:
+        it does (``patch``: the affine warp of its pyramid level, RGBA, cropped to the canvas).
+
+        The patch itself is warped for the twin's canvas by :meth:`_billboards`
+        (:func:`~rowlib.twin._composite.billboard_geometry`: a small random
+        rotation about the sowing point, section 2.4); ``shape`` must be the canvas's.
+        """
+        if tuple(shape) != self._canvas_size:
+            raise ValueError(f"shape must be the canvas size {self._canvas_size}, got {shape=}")
+        placed = item[12]
+        if placed is None or not any_opaque(placed[2]):
             return False
-        M = np.array([[m00, m01, t0 - x0], [m10, m11, t1 - y0]])
-        patch = cv2.warpAffine(src, M, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
-        if not any_opaque(patch):
-            return False
-        return x0, y0, patch
+        return placed
+
+    @cached_property
+    def _canvas_grid(self):
+        """Row and column of every canvas pixel, two (ch, cw) float32 arrays (read-only)."""
+        ch, cw = self._canvas_size
+        grid = np.mgrid[0:ch, 0:cw].astype(np.float32)
+        grid.flags.writeable = False
+        return grid[0], grid[1]
 
     def _light(self, rgb, rng):
         """Partial shadow (a soft-edged half-plane) and light flare, drawn anew, in place."""
@@ -1065,13 +1048,14 @@ class FieldTwin:
         depth = 0.0
         if rng.random() < 0.5:
             ang = rng.uniform(0, 2 * math.pi)
-            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+            yy, xx = self._canvas_grid
             d = (xx - rng.uniform(0, cw)) * math.cos(ang) + (yy - rng.uniform(0, ch)) * math.sin(ang)
             edge = 0.5 * (1.0 + np.tanh(d / (2.0 * rng.uniform(3, 15))))  # soft edge, no overflow
             depth = rng.uniform(0.35, 0.6)
         if rng.random() < 0.3:
             fx, fy = rng.uniform(0, cw), rng.uniform(0, ch * 0.4)
-            add = flare_image(self._canvas_size, fx, fy, rng.uniform(0.2, 0.5) * cw, rng.uniform(40, 90))
+            add = flare_image(self._canvas_size, fx, fy, rng.uniform(0.2, 0.5) * cw, rng.uniform(40, 90),
+                              grid=self._canvas_grid)
         tint_edge = None
         if self.shading_strength != 1.0:      # (an exact 1 keeps the default frames' bytes)
             depth = depth * self.shading_strength
@@ -1080,10 +1064,11 @@ class FieldTwin:
         return apply_light(rgb, edge, depth, add, tint_edge=tint_edge)
 
 
-def flare_image(canvas_size, fx: float, fy: float, radius_px: float, peak: float) -> np.ndarray:
-    """A light flare on the canvas: ``peak`` levels at (fx, fy), falling off over ``radius_px`` (Gaussian)."""
+def flare_image(canvas_size, fx: float, fy: float, radius_px: float, peak: float, grid=None) -> np.ndarray:
+    """A light flare on the canvas: ``peak`` levels at (fx, fy), falling off over ``radius_px`` (Gaussian);
+    ``grid``: the canvas's (rows, columns) as float32, when already at hand."""
     ch, cw = canvas_size
-    yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+    yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32) if grid is None else grid
     r2 = ((xx - fx) ** 2 + (yy - fy) ** 2) / radius_px ** 2
     return peak * np.exp(-r2)
 
@@ -1097,9 +1082,7 @@ def apply_light(rgb, edge, depth: float, add, tint_edge=None):
     gain = np.ones(rgb.shape[:2], np.float32)
     if edge is not None:
         gain *= 1.0 - depth * edge
-        tint = edge if tint_edge is None else tint_edge
-        cool = np.stack([1 - 0.10 * tint, 1 - 0.03 * tint, 1 + 0.12 * tint], axis=-1)
-        rgb *= cool
+        shade_cool(rgb, edge if tint_edge is None else tint_edge)     # lit by the blue sky: cooler
     if add is not None:
         rgb += add[..., None]
     rgb *= gain[..., None]
