@@ -9,8 +9,11 @@ point of the ``rowlib`` console script and of ``python -m rowlib``.
 
 Exit status: 0 when every frame was measured, 2 when some frame or input could
 not be read (each is named on stderr with the reason; the others are
-measured) or the arguments are wrong, 1 for an internal error, 130 when
-interrupted (the CSV then holds whole rows only).
+measured) or the arguments are wrong (before any file is written), 1 for an
+internal error, 130 when interrupted and 143 when terminated (SIGTERM). The
+rows go to ``OUT.partial``, renamed over ``OUT`` only when the run ends: a run
+that stops leaves ``OUT`` as it was and its whole rows in ``OUT.partial``,
+where ``--resume`` goes on.
 """
 
 from __future__ import annotations
@@ -18,12 +21,17 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
 import os
+import re
+import signal
+import stat
 import sys
 import tempfile
+import threading
 import tomllib
 import traceback
 from pathlib import Path
@@ -36,7 +44,7 @@ from .crop import Crop
 from .guidance import METHODS, Guidance
 from .measurement import Measurement
 from ._io import atomic_write
-from .sources import MIN_SIZE_PX, ImageFile, open_inputs
+from .sources import MIN_SIZE_PX, ImageFile, RosBag, Video, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE",
@@ -252,8 +260,9 @@ offset_m is the offset of the rows in metres (positive: rows to the right;
 0 = camera centred between two rows), time_s is empty for still images,
 accepted is true when confidence >= --min-confidence. filtered_offset_m is
 what a controller should follow (section 3.6): the offset filter's value
-(--offset-filter; without one, the last accepted offset), and holding is
-true while it holds through rejected frames. Each INPUT is filtered as one
+(--offset-filter; without one, the last accepted offset; empty before the
+first accepted frame), and holding is true while it holds through rejected
+frames, or an offset more than a row spacing from the last filtered one. Each INPUT is filtered as one
 sequence. A frame that cannot be measured has no row; it is named on stderr
 with the reason.
 
@@ -288,7 +297,8 @@ twin's frames within the paper's tolerance from the others).
 
 exit status: 0 every frame measured; 2 some input or frame could not be
 measured (named on stderr), or bad arguments; 1 internal error (--debug shows
-the traceback); 130 interrupted (the CSV holds whole rows; --resume goes on).
+the traceback); 130 interrupted, 143 terminated (SIGTERM): OUT.csv is as it
+was, OUT.csv.partial holds whole rows and --resume goes on.
 
 examples:
   rowlib measure photos/ --camera cam.toml --crop maize --out offsets.csv
@@ -307,7 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description=_MEASURE_DESCRIPTION, epilog=_MEASURE_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="images, folders, globs, videos, camera index, ROS bags")
-    p.add_argument("--out", required=True, metavar="OUT.csv", help="the CSV to write")
+    p.add_argument("--out", required=True, metavar="OUT.csv",
+                   help="the CSV to write ('-': standard output). The rows go to OUT.csv.partial, renamed to "
+                        "OUT.csv when the run ends; a run that stops (Ctrl-C, SIGTERM, an error) leaves OUT.csv "
+                        "as it was and its rows in OUT.csv.partial, for --resume")
     p.add_argument("--camera", metavar="FILE", help="camera file (JSON or TOML, see below); default: the paper's")
     p.add_argument("--crop", required=True, metavar="NAME|FILE",
                    help="maize, soybean, or a crop file (JSON or TOML, see below)")
@@ -344,71 +357,175 @@ def build_parser() -> argparse.ArgumentParser:
                    help="measure at most N frames of each input (a camera runs until Ctrl-C without it)")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true",
-                      help="keep OUT.csv and measure only the frames it lacks, appending")
-    mode.add_argument("--overwrite", action="store_true", help="replace OUT.csv and overlay files")
+                      help="measure only the frames that OUT.csv.partial (else OUT.csv) lacks and add them; the "
+                           "file is checked first and left as it is if it is not rowlib's")
+    mode.add_argument("--overwrite", action="store_true",
+                      help="replace OUT.csv (keeping its permissions) and the overlays rowlib wrote (listed in "
+                           f"the folder's {OVERLAY_MANIFEST}); rowlib never replaces a file it did not write")
     p.add_argument("--quiet", action="store_true", help="no progress bar, notes or summary (errors still)")
     p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     return parser
 
 
 # ---------------------------------------------------------------------------- output
+#: Suffix of the CSV a run writes, beside --out: renamed over --out when the run ends, kept with its whole
+#: rows when it stops (Ctrl-C, SIGTERM, an internal error), for --resume to go on with.
+PARTIAL_SUFFIX = ".partial"
+#: The file of an overlay folder that lists the overlays rowlib wrote there: the only files it replaces.
+OVERLAY_MANIFEST = ".rowlib-overlays"
+#: First characters that make a spreadsheet read a cell as a formula (and "'", so that the escape reverses).
+_FORMULA_START = ("=", "+", "-", "@", "'")
+#: Bytes that temporary names add to a file name: mkstemp's "." + name + "." + 8 characters + ".tmp" (+ ".mp4").
+_TMP_NAME_EXTRA = 14
+_MP4_TMP_NAME_EXTRA = 18
+
+
+def partial_path(out: Path) -> Path:
+    """Where a run writes the rows of ``out`` until it ends: ``OUT.csv.partial``."""
+    return out.with_name(out.name + PARTIAL_SUFFIX)
+
+
 def _format_row(values) -> str:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(values)
     return buf.getvalue()
 
 
-def _read_done(path: Path) -> dict[str, set[int]]:
-    """(source -> frames) already in the CSV at ``path``; a partial last line is cut off."""
-    with open(path, encoding="utf-8", newline="") as f:
-        text = f.read()
-    if text and not text.endswith("\n"):
-        cut = text.rfind("\n") + 1
-        with open(path, "r+b") as f:
-            f.truncate(len(text[:cut].encode("utf-8")))
-        text = text[:cut]
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows:
-        return {}
-    if tuple(rows[0]) != HEADER:
-        raise UsageError(f"--resume: {path} is not a rowlib measure CSV (its header is {rows[0]!r}, "
-                         f"expected {list(HEADER)!r})")
-    done: dict[str, set[int]] = {}
-    for row in rows[1:]:
+def _text_cell(text: str) -> str:
+    """A text cell (a file name) that a spreadsheet shows as text: ``'`` before a leading = + - @ or '."""
+    return "'" + text if text.startswith(_FORMULA_START) else text
+
+
+def _check_row(row: list) -> tuple[str, int]:
+    """(source, frame) of a row of the CSV; a ValueError saying what is wrong with it."""
+    if len(row) != len(HEADER):
+        raise ValueError(f"{len(row)} cells, expected {len(HEADER)}")
+    cells = dict(zip(HEADER, row))
+    if not cells["source"]:
+        raise ValueError("an empty source")
+    if not (cells["frame"].isascii() and cells["frame"].isdigit()):
+        raise ValueError(f"frame {cells['frame']!r} is not a frame number")
+    for name in ("time_s", "offset_m", "confidence", "filtered_offset_m"):
+        if cells[name] == "" and name in ("time_s", "filtered_offset_m"):
+            continue
         try:
-            done.setdefault(row[0], set()).add(int(row[1]))
-        except (IndexError, ValueError):
-            raise UsageError(f"--resume: {path} has a malformed row {row!r}") from None
-    return done
+            float(cells[name])
+        except ValueError:
+            raise ValueError(f"{name} {cells[name]!r} is not a number") from None
+    for name in ("accepted", "holding"):
+        if cells[name] not in ("true", "false"):
+            raise ValueError(f"{name} {cells[name]!r} is not true or false")
+    source = cells["source"]
+    return (source[1:] if source.startswith("'") else source), int(cells["frame"])
+
+
+def read_resume(path) -> tuple[dict[str, set[int]], str]:
+    """Check that ``path`` is a CSV of ``rowlib measure`` and read it, without changing it.
+
+    Returns
+    -------
+    done : dict of str to set of int
+        The frames it holds, by source.
+    text : str
+        Its header and whole rows: a last row cut off by a killed run is
+        left out (it is measured again); "" for an empty file.
+
+    Raises
+    ------
+    UsageError
+        When the file cannot be read, is not UTF-8 text, does not begin with
+        the header line, or holds a row that is not a whole row of it.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise UsageError(f"--resume: cannot read {path} ({exc.strerror or exc})") from None
+    if not data:
+        return {}, ""
+    header = _format_row(HEADER)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise UsageError(f"--resume: {path} is not a rowlib measure CSV (not UTF-8 text); it is left as it is") from None
+    if not text.startswith(header):
+        raise UsageError(f"--resume: {path} is not a rowlib measure CSV (it begins {text[:60]!r}, expected the "
+                         f"header line {header.strip()!r}); it is left as it is")
+    body = io.StringIO(text[len(header):])
+    reader = csv.reader(body, strict=True)
+    done: dict[str, set[int]] = {}
+    kept = len(header)
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            if not text.endswith("\n"):    # a cut last row (inside quotes, say): measured again
+                break
+            raise UsageError(f"--resume: {path} is not a rowlib measure CSV: after its row {len(done) + 1}, "
+                             f"{exc}; it is left as it is") from None
+        end = len(header) + body.tell()
+        if not text[:end].endswith("\n"):  # the last row, cut off by a killed run
+            break
+        try:
+            source, frame = _check_row(row)
+        except ValueError as exc:
+            raise UsageError(f"--resume: {path} has a row that rowlib measure does not write ({exc}): "
+                             f"{row!r}; it is left as it is") from None
+        done.setdefault(source, set()).add(frame)
+        kept = end
+    return done, text[:kept]
 
 
 class _CsvOut:
-    """Whole rows, flushed one by one: a new file directly, --resume appends, --overwrite via a temporary file."""
+    """The CSV rows, whole and flushed one by one, to ``OUT.partial``; :meth:`commit` renames it over ``OUT``.
 
-    def __init__(self, path: Path, *, append: bool, replace: bool):
-        self.path, self.tmp = path, None
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if replace and path.exists():
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-            os.close(fd)
-            self.tmp = Path(tmp)
-            self.f = open(self.tmp, "w", encoding="utf-8", newline="")
-        elif append and path.exists() and path.stat().st_size > 0:
-            self.f = open(path, "a", encoding="utf-8", newline="")
+    ``kept`` is what a --resume run goes on from (the header and whole rows
+    read by :func:`read_resume`); without it the file starts with the header.
+    With ``path`` None the rows go to standard output.
+    """
+
+    def __init__(self, path: Path | None, *, kept: str = "", from_partial: bool = False):
+        self.path, self.n, self.from_partial = path, 0, from_partial
+        if path is None:
+            self.partial, self.f = None, sys.stdout
+            self.f.write(_format_row(HEADER))
             return
-        else:
-            self.f = open(path, "w", encoding="utf-8", newline="")
-        self.write(HEADER)
+        self.partial = partial_path(path)
+        start = kept or _format_row(HEADER)
+        atomic_write(self.partial, lambda tmp: tmp.write_text(start, encoding="utf-8", newline=""))
+        self.f = open(self.partial, "a", encoding="utf-8", newline="")
 
     def write(self, values):
         self.f.write(_format_row(values))
         self.f.flush()
+        self.n += 1
 
-    def close(self):
+    def commit(self):
+        """The run ended: ``OUT.partial`` becomes ``OUT``, with the permissions of the ``OUT`` it replaces."""
+        if self.partial is None:
+            self.f.flush()
+            return
         self.f.close()
-        if self.tmp is not None:
-            os.chmod(self.tmp, 0o666 & ~_umask())
-            os.replace(self.tmp, self.path)
+        try:
+            mode = stat.S_IMODE(self.path.stat().st_mode)
+        except FileNotFoundError:
+            mode = 0o666 & ~_umask()
+        os.chmod(self.partial, mode)
+        os.replace(self.partial, self.path)
+
+    def abandon(self):
+        """The run stopped: ``OUT`` stays as it was; ``OUT.partial`` keeps its rows unless it has none new."""
+        if self.partial is None:
+            self.f.flush()
+            return
+        self.f.close()
+        if self.n == 0 and not self.from_partial:
+            self.partial.unlink(missing_ok=True)
+
+    def kept_partial(self) -> bool:
+        return self.partial is not None and self.partial.exists()
 
 
 def _umask() -> int:
@@ -421,32 +538,98 @@ def _safe_name(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in text).strip("._") or "frame"
 
 
+def _name_max(folder: Path) -> int:
+    """The longest file name (bytes) of the file system of ``folder`` (or of its first existing ancestor)."""
+    folder = _existing_ancestor(folder)
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
+def _fit_name(stem: str, max_bytes: int, key: str) -> str:
+    """``stem`` cut to ``max_bytes`` (UTF-8), ending in a hash of ``key`` so that cut names stay apart."""
+    if len(stem.encode("utf-8")) <= max_bytes:
+        return stem
+    digest = hashlib.sha1(key.encode("utf-8", "surrogateescape")).hexdigest()[:8]
+    head = stem.encode("utf-8")[:max(1, max_bytes - 9)].decode("utf-8", "ignore")
+    return f"{head}_{digest}"
+
+
+def _overlay_stems(sources, name_max: int) -> dict[str, str]:
+    """The overlay name stem of each source: its file stem, numbered when two share one, cut to fit the folder."""
+    stems: dict[str, list[str]] = {}
+    for src in sources:
+        stems.setdefault(_safe_name(Path(src.name).stem if not src.live else src.name), []).append(src.name)
+    room = name_max - len("_0000000.png") - _TMP_NAME_EXTRA   # up to 10 million frames, and atomic_write's name
+    out = {}
+    for stem, names in stems.items():
+        for name in names:  # same stem from two folders: tell them apart by their position
+            out[name] = _fit_name(stem if len(names) == 1 else f"{stem}_{names.index(name) + 1}", room, name)
+    return out
+
+
+def _manifest(folder: Path) -> set[str]:
+    """Names of the overlays rowlib wrote in ``folder`` (its :data:`OVERLAY_MANIFEST`, a JSON string a line)."""
+    try:
+        text = (folder / OVERLAY_MANIFEST).read_text(encoding="utf-8", errors="replace")
+    except (FileNotFoundError, NotADirectoryError):
+        return set()
+    names = set()
+    for line in text.splitlines():
+        try:
+            name = json.loads(line)
+        except json.JSONDecodeError:  # a line cut by a killed run
+            continue
+        if isinstance(name, str):
+            names.add(name)
+    return names
+
+
+def _claim(folder: Path, name: str, manifest: set):
+    """Record in the folder's manifest that rowlib writes ``name`` (before writing it)."""
+    if name not in manifest:
+        with open(folder / OVERLAY_MANIFEST, "a", encoding="utf-8") as f:
+            f.write(json.dumps(name) + "\n")
+        manifest.add(name)
+
+
+def _foreign_overlays(folder: Path, stems) -> list[str]:
+    """Files of ``folder`` named as overlays of these stems that rowlib did not write there."""
+    if not folder.is_dir():
+        return []
+    ours, wanted = _manifest(folder), set(stems)
+    named = (re.fullmatch(r"(.*)_(\d{6,})\.png", e) for e in os.listdir(folder))
+    return sorted(m.group(0) for m in named if m and m.group(1) in wanted and m.group(0) not in ours)
+
+
 class _PngOverlays:
     """One PNG per frame in a folder, written atomically, named after the source and the frame."""
 
-    def __init__(self, folder: Path, sources):
-        self.folder = folder
+    def __init__(self, folder: Path, stems: dict[str, str]):
+        self.folder, self.stems = folder, stems
         folder.mkdir(parents=True, exist_ok=True)
-        stems = {}
-        for src in sources:
-            stems.setdefault(_safe_name(Path(src.name).stem if not src.live else src.name), []).append(src.name)
-        self.stems = {}
-        for stem, names in stems.items():
-            for name in names:  # same stem from two folders: tell them apart by their position
-                self.stems[name] = stem if len(names) == 1 else f"{stem}_{names.index(name) + 1}"
+        self.manifest = _manifest(folder)
 
     def write(self, source: str, frame: int, bgr: np.ndarray):
         ok, buf = cv2.imencode(".png", bgr)
         if not ok:
             raise RuntimeError("cv2.imencode could not encode the overlay as PNG")
-        atomic_write(self.folder / f"{self.stems[source]}_{frame:06d}.png", lambda tmp: tmp.write_bytes(buf.tobytes()))
+        name = f"{self.stems[source]}_{frame:06d}.png"
+        target = self.folder / name
+        if name not in self.manifest and os.path.lexists(target):  # appeared since the checks
+            raise UsageError(f"--overlay {self.folder}: {name} was not written by rowlib: it is left as it is")
+        _claim(self.folder, name, self.manifest)
+        atomic_write(target, lambda tmp: tmp.write_bytes(buf.tobytes()))
 
-    def close(self):
-        pass
+    def commit(self):
+        pass  # each PNG is whole and in place as soon as it is written
+
+    abandon = commit
 
 
 class _Mp4Overlay:
-    """One MP4 (mp4v) of every measured frame, written to a temporary file and renamed when closed."""
+    """One MP4 (mp4v) of every measured frame, written to a temporary file and renamed when the run ends."""
 
     def __init__(self, path: Path, fps: float, size_hw):
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -463,13 +646,26 @@ class _Mp4Overlay:
         self.writer.write(bgr)
         self.n += 1
 
-    def close(self):
+    def commit(self):
         self.writer.release()
         if self.n:
-            os.chmod(self.tmp, 0o666 & ~_umask())
+            try:
+                mode = stat.S_IMODE(self.path.stat().st_mode)
+            except FileNotFoundError:
+                mode = 0o666 & ~_umask()
+            _claim(self.path.parent, self.path.name, _manifest(self.path.parent))
+            os.chmod(self.tmp, mode)
             os.replace(self.tmp, self.path)
         else:
             self.tmp.unlink(missing_ok=True)
+
+    def abandon(self):
+        """The run stopped: an earlier video is kept as it was; with none, the frames written so far are kept."""
+        if os.path.lexists(self.path):
+            self.writer.release()
+            self.tmp.unlink(missing_ok=True)
+        else:
+            self.commit()
 
 
 # ---------------------------------------------------------------------------- drawing
@@ -534,7 +730,19 @@ def draw_overlay(rgb, camera: Camera, crop: Crop, offset_m: float, confidence: f
 
 
 # ---------------------------------------------------------------------------- the run
+def _one_line(text: str) -> str:
+    """``text`` with every character that is not printable escaped (a newline in a file name shows as \\\\n)."""
+    def shown(c):
+        if c.isprintable():
+            return c
+        if 0xDC80 <= ord(c) <= 0xDCFF:  # a byte of a file name that is not UTF-8 (os.fsdecode's escape)
+            return f"\\x{ord(c) - 0xDC00:02x}"
+        return repr(c)[1:-1]
+    return "".join(shown(c) for c in text)
+
+
 def _err(msg: str, bar=None):
+    msg = _one_line(msg)  # one message, one line: no file name can forge another
     if bar is not None:
         bar.write(msg, file=sys.stderr)
     else:
@@ -547,29 +755,152 @@ def _where(src, frame) -> str:
     return f"{frame.source} frame {frame.frame}"
 
 
-def _check_outputs(args, out: Path, overlay: Path | None, sources):
-    hint = "pass --resume to measure only the frames it lacks, or --overwrite to replace it"
-    if out.exists() and out.is_dir():
-        raise UsageError(f"--out {out} is a directory; give a CSV file name")
-    if out.exists() and not (args.resume or args.overwrite):
-        raise UsageError(f"{out} exists: {hint}")
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C: the run stops, keeps its whole rows and leaves the earlier outputs as they were."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
+def _existing_ancestor(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _is_special(path: Path) -> bool:
+    """A path in /dev or /proc (a device, /dev/stdout, a descriptor), as given or once resolved."""
+    return any(p == q or p.startswith(q + os.sep) for p in (os.path.abspath(path), os.path.realpath(path))
+               for q in ("/dev", "/proc"))
+
+
+def _check_writable_folder(folder: Path, option: str, path: Path):
+    """The folder an output goes in, or its first existing ancestor, is a folder this process can write in."""
+    anc = _existing_ancestor(folder)
+    if not anc.is_dir():
+        raise UsageError(f"{option} {path}: {anc} is a file, not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {path}: cannot write in the folder {anc} (permission denied)")
+
+
+def _check_file_output(path: Path, option: str, name_extra: int) -> Path:
+    """Refuse an output file that rowlib cannot write beside and rename: return the file it replaces."""
+    real = Path(os.path.realpath(path))  # a symbolic link: its target is replaced, the link kept
+    if real.is_dir():
+        raise UsageError(f"{option} {path} is a directory; give a file name")
+    if _is_special(path) or (os.path.lexists(real) and not real.is_file()):
+        raise UsageError(f"{option} {path} is not a regular file (a device, a fifo, a socket or a descriptor): "
+                         f"rowlib writes a file beside its output and renames it"
+                         + ("; --out - writes the CSV to standard output" if option == "--out" else ""))
+    _check_writable_folder(real.parent, option, path)
+    name_max = _name_max(real.parent)
+    if len(os.fsencode(real.name)) + name_extra > name_max:
+        raise UsageError(f"{option} {path}: the file name is {len(os.fsencode(real.name))} bytes; with the "
+                         f"{name_extra} bytes rowlib adds to name its temporary files it must be at most "
+                         f"{name_max - name_extra} on this file system")
+    return real
+
+
+def _input_places(inputs, sources) -> tuple[set, set]:
+    """The inputs' files (real paths and (device, inode)) and their folders (real paths)."""
+    files, folders = set(), set()
+    for src in sources:
+        if isinstance(src, (ImageFile, Video, RosBag)) and not src.live and os.path.exists(src.name):
+            real = os.path.realpath(src.name)
+            st = os.stat(real)
+            files |= {real, (st.st_dev, st.st_ino)}
+            folders.add(real if os.path.isdir(real) else os.path.dirname(real))
+    folders |= {os.path.realpath(t) for t in map(str, inputs) if os.path.isdir(t)}
+    return files, folders
+
+
+def _is_input(path: Path, files: set) -> bool:
+    if os.path.realpath(path) in files:
+        return True
+    try:
+        st = os.stat(path)
+    except OSError:
+        return False
+    return (st.st_dev, st.st_ino) in files
+
+
+def _check_outputs(args, out: Path | None, overlay: Path | None, sources) -> tuple[Path | None, Path | None, dict]:
+    """Refuse outputs that would lose data or could not be written, before any file is created.
+
+    Returns the CSV and overlay paths to write (a symbolic link's target) and the PNG overlays' name stems.
+    """
+    files, folders = _input_places(args.inputs, sources)
+    if out is not None:
+        out = _check_file_output(out, "--out", len(PARTIAL_SUFFIX) + _TMP_NAME_EXTRA)
+        partial = partial_path(out)
+        for path in (out, partial):
+            if _is_input(path, files):
+                raise UsageError(f"--out {path} is one of the inputs: give another file name")
+        if os.path.lexists(partial) and not partial.is_file():
+            raise UsageError(f"--out {out}: {partial} is in the way and is not a regular file")
+        if not (args.resume or args.overwrite):
+            if out.exists():
+                raise UsageError(f"{out} exists: pass --resume to measure only the frames it lacks, or --overwrite "
+                                 f"to replace it")
+            if partial.exists():
+                raise UsageError(f"{partial} holds the rows of a run that did not end: pass --resume to go on with "
+                                 f"it, or --overwrite to start again")
+    stems = {}
     if overlay is None:
-        return
+        return out, overlay, stems
     if overlay.suffix.lower() == ".mp4":
         if args.resume:
             raise UsageError(f"--resume cannot append to the video {overlay}; use --overlay DIR for PNG frames")
-        if overlay.exists() and not args.overwrite:
-            raise UsageError(f"{overlay} exists: pass --overwrite to replace it")
-    elif overlay.exists():
-        if not overlay.is_dir():
-            raise UsageError(f"--overlay {overlay} is a file, not a folder (or give a .mp4 file name)")
-        if any(not e.startswith(".") for e in os.listdir(overlay)) and not (args.resume or args.overwrite):
-            raise UsageError(f"the overlay folder {overlay} already holds other files: pass --resume to add the "
-                             f"missing frames, or --overwrite to replace same-named files")
+        overlay = _check_file_output(overlay, "--overlay", _MP4_TMP_NAME_EXTRA)
+        if _is_input(overlay, files):
+            raise UsageError(f"--overlay {overlay} is one of the inputs: give another file name")
+        if overlay.exists():
+            if not args.overwrite:
+                raise UsageError(f"{overlay} exists: pass --overwrite to replace it")
+            if overlay.name not in _manifest(overlay.parent):
+                raise UsageError(f"--overlay {overlay} exists and was not written by rowlib (it is not listed in "
+                                 f"{overlay.parent / OVERLAY_MANIFEST}): rowlib replaces only its own overlays; "
+                                 f"move it or give another file name")
+        return out, overlay, stems
+    if _is_special(overlay) or (os.path.lexists(overlay) and not overlay.is_dir()):
+        raise UsageError(f"--overlay {overlay} is a file, not a folder (or give a .mp4 file name)")
+    _check_writable_folder(overlay, "--overlay", overlay)
+    if os.path.realpath(overlay) in folders:
+        raise UsageError(f"--overlay {overlay} is a folder of the inputs: the overlays would mix with them; give "
+                         f"another folder")
+    if overlay.exists() and any(not e.startswith(".") for e in os.listdir(overlay)) and not (args.resume
+                                                                                             or args.overwrite):
+        raise UsageError(f"the overlay folder {overlay} already holds other files: pass --resume to add the "
+                         f"missing frames, or --overwrite to replace the overlays rowlib wrote there")
+    stems = _overlay_stems(sources, _name_max(overlay))
+    foreign = _foreign_overlays(overlay, stems.values())
+    if foreign:
+        raise UsageError(f"the overlay folder {overlay} holds {len(foreign)} files named as this run's overlays "
+                         f"that rowlib did not write (e.g. {foreign[0]}; {OVERLAY_MANIFEST} lists the ones it "
+                         f"wrote): it replaces only its own; move them or give another folder")
+    return out, overlay, stems
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_mask_frames(k: int, camera: Camera):
+    """Refuse a --mask-frames whose masks (k bool masks and their int32 sum) cannot fit in this machine's memory."""
+    need = (k + 4) * camera.height * camera.width
+    have = _physical_memory_bytes()
+    if have and need > have:
+        raise UsageError(f"--mask-frames {k}: {k} masks of {camera.height}x{camera.width} px need "
+                         f"{need / 1e9:.3g} GB, more than this machine's memory ({have / 1e9:.3g} GB)")
 
 
 def _measure(args) -> int:
-    out = Path(args.out)
+    out = None if args.out == "-" else Path(args.out)     # None: standard output
     overlay_path = Path(args.overlay) if args.overlay else None
     notes = []
     if args.camera:
@@ -609,16 +940,29 @@ def _measure(args) -> int:
 
     if not (math.isfinite(args.fps) and args.fps > 0):
         raise UsageError(f"--fps must be a positive number, got --fps {args.fps!r}")
+    _check_mask_frames(args.mask_frames, camera)
+    if out is None and args.resume:
+        raise UsageError("--resume goes on with a CSV file: it cannot with --out - (standard output)")
     # gate only ("none"): an IIR of gain 1 takes each accepted offset as it is and holds through the others
     model, alpha = ("iir", 1.0) if args.offset_filter == "none" else (args.offset_filter, 0.3)
     stream = TemporalGuidance(guidance, mask_frames=args.mask_frames,
                               offset_filter=OffsetFilter(1.0 / args.fps, model=model, alpha=alpha,
-                                                         min_confidence=min_conf))
+                                                         min_confidence=min_conf,
+                                                         row_spacing_m=crop.row_spacing_m))
 
-    sources, input_notes = open_inputs(args.inputs, topic=args.topic)
+    try:
+        sources, input_notes = open_inputs(args.inputs, topic=args.topic)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     notes += input_notes
-    _check_outputs(args, out, overlay_path, sources)
-    done = _read_done(out) if args.resume and out.exists() else {}
+    out, overlay_path, stems = _check_outputs(args, out, overlay_path, sources)
+    done, kept, from_partial = {}, "", False
+    if args.resume and out is not None:
+        # go on with the rows of a run that did not end, else with OUT; both read and checked, never changed
+        resumed = next((p for p in (partial_path(out), out) if p.exists()), None)
+        if resumed is not None:
+            done, kept = read_resume(resumed)
+            from_partial = resumed != out
 
     total = sum(len(s) for s in sources) - sum(len(done.get(s.name, ())) for s in sources if not s.live)
     if args.max_frames:
@@ -631,7 +975,7 @@ def _measure(args) -> int:
         from tqdm import tqdm
         bar = tqdm(total=total or None, unit="frame", file=sys.stderr, dynamic_ncols=True)
 
-    csv_out = _CsvOut(out, append=args.resume, replace=args.overwrite)
+    csv_out = _CsvOut(out, kept=kept, from_partial=from_partial)
     overlay = None
     n_ok = n_accepted = n_bad = 0
     warned_aspect = False
@@ -642,7 +986,7 @@ def _measure(args) -> int:
                 fps = next((s.fps for s in sources if s.fps), None) or 10.0
                 overlay = _Mp4Overlay(overlay_path, fps, camera.size)
             else:
-                overlay = _PngOverlays(overlay_path, sources)
+                overlay = _PngOverlays(overlay_path, stems)
         for src in sources:
             guidance.reset()            # the automatic tint (and plant volume) follow each input on its own
             stream.reset()              # and so do the masks averaged and the offset filter
@@ -650,6 +994,7 @@ def _measure(args) -> int:
             seen = done.get(src.name, set())
             first = (max(seen) + 1) if (src.live and seen) else 0
             current = src.name
+            started = False             # no frame accepted yet: no filtered offset to give
             for frame in src.frames(skip=frozenset() if src.live else frozenset(seen), max_frames=args.max_frames):
                 if frame.error is not None:
                     n_bad += 1
@@ -682,8 +1027,9 @@ def _measure(args) -> int:
                 m = Measurement(f.measured_offset_m, f.confidence)
                 accepted = m.confidence >= min_conf
                 time_s = "" if frame.time_s is None else f"{frame.time_s:.6f}"
-                csv_out.write((frame.source, index, time_s, f"{m.offset_m:.4f}", f"{m.confidence:.4f}",
-                               "true" if accepted else "false", f"{f.offset_m:.4f}",
+                started = started or not f.holding
+                csv_out.write((_text_cell(frame.source), index, time_s, f"{m.offset_m:.4f}", f"{m.confidence:.4f}",
+                               "true" if accepted else "false", f"{f.offset_m:.4f}" if started else "",
                                "true" if f.holding else "false"))
                 n_ok += 1
                 n_accepted += accepted
@@ -693,37 +1039,55 @@ def _measure(args) -> int:
                 if bar is not None:
                     bar.update()
                 current = f"{src.name} after frame {index}"
+            if not args.quiet:
+                for note in src.notes:  # what reading the source found (a video shorter than it says, ...)
+                    _err(f"rowlib measure: note: {note}", bar)
             current = None
     except UsageError:
-        _close(csv_out, overlay, bar)
+        _close(csv_out, overlay, bar, clean=False)
         raise
-    except KeyboardInterrupt:
-        _close(csv_out, overlay, bar)
-        _err(f"rowlib measure: interrupted: {out} holds the {n_ok} frames measured so far, as whole rows "
-             f"(run again with --resume to go on)")
-        return 130
+    except KeyboardInterrupt as exc:
+        _close(csv_out, overlay, bar, clean=False)
+        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+        _err(f"rowlib measure: {what}: {_stopped(csv_out, out, n_ok)}")
+        return 143 if isinstance(exc, _Terminated) else 130
     except Exception as exc:
-        _close(csv_out, overlay, bar)
+        _close(csv_out, overlay, bar, clean=False)
         where = f" on {current}" if current else ""
         _err(f"rowlib measure: internal error{where}: {type(exc).__name__}: {exc}")
+        if out is not None:
+            _err(f"rowlib measure: {_stopped(csv_out, out, n_ok)}")
         if args.debug:
             traceback.print_exc()
         else:
             _err("rowlib measure: (run with --debug for the traceback)")
         return 1
-    _close(csv_out, overlay, bar)
+    _close(csv_out, overlay, bar, clean=True)
     if not args.quiet:
         _err(f"rowlib measure: {n_ok} frames measured, {n_accepted} accepted (confidence >= {min_conf:g}), "
-             f"{n_bad} not measured{' (named above)' if n_bad else ''}; wrote {out}")
+             f"{n_bad} not measured{' (named above)' if n_bad else ''}; wrote "
+             f"{'standard output' if out is None else out}")
     return 2 if n_bad else 0
 
 
-def _close(csv_out, overlay, bar):
+def _stopped(csv_out, out: Path | None, n_ok: int) -> str:
+    """What a stopped run left: the earlier output as it was, the rows measured in the .partial file."""
+    if out is None:
+        return f"standard output holds the {n_ok} frames measured so far, as whole rows"
+    before = f"{out} is as it was" if out.exists() else f"{out} is not written"
+    if not csv_out.kept_partial():
+        return f"{before}; no frame was measured"
+    return (f"{before}; {csv_out.partial} holds the {n_ok} frames measured so far, as whole rows (run again with "
+            f"--resume to go on)")
+
+
+def _close(csv_out, overlay, bar, *, clean: bool):
+    """End the outputs: renamed into place when the run ended (``clean``), else the earlier ones left as they were."""
     if bar is not None:
         bar.close()
-    csv_out.close()
-    if overlay is not None:
-        overlay.close()
+    for output in (csv_out, overlay):
+        if output is not None:
+            output.commit() if clean else output.abandon()
 
 
 def main(argv=None) -> int:
@@ -735,14 +1099,17 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a bad argument (2)
         return int(exc.code or 0)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return _measure(args)
     except UsageError as exc:
         _err(f"rowlib measure: error: {exc}")
         return 2
-    except KeyboardInterrupt:  # before the loop: nothing written yet
+    except KeyboardInterrupt as exc:  # before the loop: nothing written yet
         _err("rowlib measure: interrupted before any frame was measured")
-        return 130
+        return 143 if isinstance(exc, _Terminated) else 130
     except Exception as exc:
         _err(f"rowlib measure: internal error: {type(exc).__name__}: {exc}")
         if args.debug:
@@ -750,3 +1117,6 @@ def main(argv=None) -> int:
         else:
             _err("rowlib measure: (run with --debug for the traceback)")
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -55,6 +55,9 @@ VIDEO_EXTENSIONS = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".mpg", ".m
 #: Smallest frame measured, (H, W) pixels: below this no method sees a row
 #: pattern (the pattern method's median and dilation alone span 9 pixels).
 MIN_SIZE_PX = (16, 16)
+#: Largest camera index: OpenCV reads an index of 100 or more as a capture
+#: backend (``cv2.CAP_*``, multiples of 100) plus a camera.
+MAX_CAMERA_INDEX = 99
 
 _GLOB_CHARS = re.compile(r"[*?\[]")
 
@@ -158,6 +161,11 @@ class Source:
     live: bool = False
     fps: float | None = None
 
+    @property
+    def notes(self) -> list[str]:
+        """What reading the frames found that the user should know (a video shorter than it says, ...)."""
+        return self.__dict__.setdefault("_notes", [])
+
     def __len__(self) -> int:
         """Number of frames, 0 when unknown."""
         return 0
@@ -195,7 +203,24 @@ class ImageFile(Source):
             yield Frame(self.name, 0, None, None, _read_error(exc))
             return
         rgb, error = decode_image(data)
+        n = _frame_count(self.name, data)
+        if n > 1 and error is None:
+            self.notes.append(f"{self.name}: an animated or multi-page image of {n} frames: only its first frame "
+                              f"is read (1 of {n} frames)")
         yield Frame(self.name, 0, None, None if error else rgb, error)
+
+
+def _frame_count(path: str, data: bytes) -> int:
+    """Frames of an encoded image that may hold several (APNG, animated WebP, GIF, TIFF); 1 for the others."""
+    head = data[:4096]
+    maybe = ((head.startswith(b"\x89PNG") and b"acTL" in head) or (head[:4] == b"RIFF" and b"ANIM" in head[:64])
+             or head[:4] in (b"II*\x00", b"MM\x00*") or head.startswith(b"GIF8"))
+    if not maybe:
+        return 1
+    try:
+        return int(cv2.imcount(path))
+    except cv2.error:
+        return 1
 
 
 class Video(Source):
@@ -258,6 +283,9 @@ class Video(Source):
                 index += 1
             if index == 0:
                 yield Frame(self.name, None, None, None, "undecodable: the video has no frame OpenCV can read")
+            elif index < self._count and (max_frames is None or index < max_frames):
+                self.notes.append(f"{self.name}: the video ends after {index} frames, before the {self._count} "
+                                  f"frames it declares (a cut or damaged file?): {index} frames read")
         finally:
             cap.release()
 
@@ -400,22 +428,30 @@ def open_inputs(inputs, *, topic: str | None = None) -> tuple[list[Source], list
     notes : list of str
         What the caller should tell the user (skipped files, duplicates).
     """
-    sources, notes, seen = [], [], set()
+    sources, notes, seen = [], [], {}
 
     def add(src):
-        if src.name in seen:
-            notes.append(f"{src.name} is given more than once: measured once")
+        key = _identity(src.name) if not src.live else src.name
+        if src.name in seen or key in seen:
+            first = seen.get(src.name) or seen[key]
+            notes.append(f"{src.name} is given more than once: measured once" if first == src.name else
+                         f"{src.name} is the file {first}, reached by another path: measured once, as {first}")
             return
-        seen.add(src.name)
+        seen[src.name] = seen[key] = src.name
         sources.append(src)
 
     for text in inputs:
         text = str(text)
         path = Path(text)
-        if text.isdigit() and not path.exists():
+        if text.isascii() and text.isdigit() and not path.exists():
+            if int(text) > MAX_CAMERA_INDEX:
+                raise ValueError(f"INPUT {text}: no such file, and not a camera index (0 to {MAX_CAMERA_INDEX})")
             add(LiveCamera(int(text)))
         elif path.is_dir() and not _is_bag(path):
-            entries = sorted(os.listdir(path), key=_natural_key)
+            try:
+                entries = sorted(os.listdir(path), key=_natural_key)
+            except OSError as exc:
+                raise ValueError(f"INPUT {text}: cannot list the folder ({exc.strerror or exc})") from None
             images = [e for e in entries if Path(e).suffix.lower() in IMAGE_EXTENSIONS]
             others = [e for e in entries if e not in images and not e.startswith(".")]
             if others:
@@ -428,7 +464,7 @@ def open_inputs(inputs, *, topic: str | None = None) -> tuple[list[Source], list
         elif path.exists():
             add(_source_for_path(path, topic))
         elif _GLOB_CHARS.search(text):
-            matches = sorted(glob.glob(text, recursive=True), key=_natural_key)
+            matches = sorted(_glob(text), key=_natural_key)
             matches = [m for m in matches if not Path(m).is_dir() or _is_bag(Path(m))]
             if not matches:
                 add(BadInput(text, "missing: no file matches this pattern"))
@@ -437,3 +473,39 @@ def open_inputs(inputs, *, topic: str | None = None) -> tuple[list[Source], list
         else:
             add(BadInput(text, "missing: no such file or directory"))
     return sources, notes
+
+
+def _identity(name: str):
+    """The file ``name`` is, whatever the path: (device, inode), or the name when it cannot be looked at."""
+    try:
+        st = os.stat(name)
+    except (OSError, ValueError):
+        return name
+    return st.st_dev, st.st_ino
+
+
+def _glob(pattern: str) -> list[str]:
+    """``glob.glob(pattern, recursive=True)``, except that ``**`` never enters a symbolic link to a folder.
+
+    (``glob.glob`` follows them, so that a link to a parent folder repeats the tree until the paths grow too
+    long: an endless-looking run and every image many times.)
+    """
+    if "**" not in pattern:
+        return glob.glob(pattern)
+    absolute = pattern.startswith(os.sep)
+    bases = [os.sep] if absolute else [""]
+    for part in pattern.split(os.sep)[1 if absolute else 0:]:
+        if part != "**":
+            bases = [m for base in bases for m in glob.glob(os.path.join(glob.escape(base), part) if base else part)]
+            continue
+        found = []  # every folder and file below the bases, as glob's "**" (no hidden names), links not entered
+        for base in bases:
+            if not os.path.isdir(base or os.curdir):
+                continue
+            for root, dirs, files in os.walk(base or os.curdir, followlinks=False):
+                dirs[:] = sorted(d for d in dirs if not d.startswith(".") and not os.path.islink(os.path.join(root, d)))
+                rel = "" if root == os.curdir else (root if base else os.path.relpath(root))
+                found.append(rel)
+                found += [os.path.join(rel, f) for f in files if not f.startswith(".")]
+        bases = found
+    return [b for b in dict.fromkeys(bases) if b]

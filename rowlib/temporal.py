@@ -168,6 +168,18 @@ class OffsetFilter:
     max_hold_s : float, optional
         After holding this long, the next accepted measurement restarts the
         filter (taken as it is), seconds.
+    row_spacing_m : float, optional
+        The crop's row spacing, metres: the physical range of the offsets. A
+        measurement more than a row spacing from the last filtered offset
+        (from 0, the reference position, before the first accepted frame)
+        is an outlier, rejected as a frame below ``min_confidence`` is.
+
+    Notes
+    -----
+    The state never overflows: a measurement that would make it infinite or
+    not a number (an offset of 1e308 m, an interval of 1e300 s) is rejected,
+    and a prediction whose uncertainty would overflow restarts the filter
+    from the measurement.
 
     Examples
     --------
@@ -181,7 +193,8 @@ class OffsetFilter:
     """
 
     def __init__(self, dt_s: float, *, model: str = "kalman", min_confidence: float = 0.2, noise_m: float = 0.01,
-                 accel_m2_s3: float = 0.01, alpha: float = 0.3, gate_m=None, max_hold_s=None):
+                 accel_m2_s3: float = 0.01, alpha: float = 0.3, gate_m=None, max_hold_s=None,
+                 row_spacing_m=None):
         self.dt_s = check_positive(dt_s, "dt_s")
         self.model = check_choice(model, "model", FILTER_MODELS)
         self.min_confidence = check_fraction(min_confidence, "min_confidence")
@@ -192,6 +205,7 @@ class OffsetFilter:
             raise ValueError(f"alpha must be in (0, 1], got alpha={alpha!r}")
         self.gate_m = None if gate_m is None else check_positive(gate_m, "gate_m")
         self.max_hold_s = None if max_hold_s is None else check_non_negative(max_hold_s, "max_hold_s")
+        self.row_spacing_m = None if row_spacing_m is None else check_positive(row_spacing_m, "row_spacing_m")
         self.reset()
 
     def reset(self):
@@ -201,10 +215,15 @@ class OffsetFilter:
         self.hold_s = 0.0
 
     def _predict(self, dt):
-        F = np.array([[1.0, dt], [0.0, 1.0]])
-        q = self.accel_m2_s3
-        Q = q * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
-        return F @ self._x, F @ self._P @ F.T + Q
+        """State and covariance predicted ``dt`` seconds on; None when the covariance would overflow."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            F = np.array([[1.0, dt], [0.0, 1.0]])
+            q = self.accel_m2_s3
+            Q = q * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+            x, P = F @ self._x, F @ self._P @ F.T + Q
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            return None
+        return x, P
 
     def update(self, measurement, confidence=None, *, dt_s=None) -> FilteredMeasurement:
         """Take one frame's measurement and return the filtered offset.
@@ -235,34 +254,52 @@ class OffsetFilter:
             held_too_long = True
         else:
             held_too_long = False
+        last = 0.0 if self._x is None else float(self._x[0])
         accept = c >= self.min_confidence and c > 0
+        if accept and self.row_spacing_m is not None:  # beyond the physical range: an outlier
+            accept = abs(z - last) <= self.row_spacing_m
         if accept and self._x is not None and not held_too_long and self.gate_m is not None:
             predicted = self._x[0] + (self._x[1] * dt if self.model == "kalman" else 0.0)
             accept = abs(z - predicted) <= self.gate_m
-        if not accept:
+        new = self._updated(z, c, dt, held_too_long) if accept else None
+        if new is None:  # rejected, or a state that would overflow
             if self._x is None:
                 return FilteredMeasurement(0.0, 0.0, True, 0.0, z, c)
             self.hold_s += dt
-            if self.model == "kalman":  # the offset is held, its uncertainty grows
-                _, self._P = self._predict(dt)
+            if self.model == "kalman":  # the offset is held, its uncertainty grows (until it would overflow)
+                predicted = self._predict(dt)
+                if predicted is not None:
+                    self._P = predicted[1]
             return FilteredMeasurement(float(self._x[0]), 0.0, True, self.hold_s, z, c)
-
-        if self._x is None or held_too_long:
-            r = (self.noise_m / c) ** 2
-            self._x = np.array([z, 0.0])
-            self._P = np.diag([r, 1.0])  # rate unknown: about 1 m/s
-        elif self.model == "iir":
-            self._x = np.array([self._x[0] + self.alpha * (z - self._x[0]), (self.alpha * (z - self._x[0])) / dt])
-        else:
-            # a hold does not move the state: predict over this frame only
-            x, P = self._predict(dt)
-            r = (self.noise_m / c) ** 2
-            S = P[0, 0] + r
-            K = P[:, 0] / S
-            self._x = x + K * (z - x[0])
-            self._P = P - np.outer(K, P[0, :])
+        self._x, self._P = new
         self.hold_s = 0.0
         return FilteredMeasurement(float(self._x[0]), float(self._x[1]), False, 0.0, z, c)
+
+    def _start(self, z, c):
+        r = (self.noise_m / c) ** 2
+        return np.array([z, 0.0]), np.diag([r, 1.0])  # rate unknown: about 1 m/s
+
+    def _updated(self, z, c, dt, restart):
+        """The state and covariance after taking ``z``, or None when they would not be finite."""
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            if self._x is None or restart:
+                x, P = self._start(z, c)
+            elif self.model == "iir":
+                step = self.alpha * (z - self._x[0])
+                x, P = np.array([self._x[0] + step, step / dt]), self._P
+            else:
+                # a hold does not move the state: predict over this frame only
+                predicted = self._predict(dt)
+                if predicted is None:  # its uncertainty would overflow: start again from the measurement
+                    x, P = self._start(z, c)
+                else:
+                    x, P = predicted
+                    r = (self.noise_m / c) ** 2
+                    K = P[:, 0] / (P[0, 0] + r)
+                    x, P = x + K * (z - x[0]), P - np.outer(K, P[0, :])
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            return None
+        return x, P
 
 
 class TemporalGuidance:

@@ -161,7 +161,10 @@ def test_png_overlays_are_named_after_source_and_frame(tmp_path, frames, tint, c
     status, err = run([video, tmp_path / "still.png", "--crop", "maize", "--out", tmp_path / "o.csv",
                        tint_arg(tint), "--quiet", "--overlay", overlay], capsys)
     assert status == 0, err
-    assert sorted(p.name for p in overlay.iterdir()) == ["clip_000000.png", "clip_000001.png", "still_000000.png"]
+    names = ["clip_000000.png", "clip_000001.png", "still_000000.png"]
+    assert sorted(p.name for p in overlay.iterdir()) == [".rowlib-overlays"] + names
+    # the folder's manifest lists what rowlib wrote: the only files it may replace
+    assert sorted(json.loads(line) for line in (overlay / ".rowlib-overlays").read_text().splitlines()) == names
     img = cv2.imread(str(overlay / "still_000000.png"))
     assert img.shape == (240, 320, 3)
 
@@ -408,17 +411,20 @@ def test_interrupt_leaves_whole_rows_and_status_130(tmp_path, frames, tint, monk
     status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint)], capsys)
     assert status == 130
     assert "Traceback" not in err
+    partial = tmp_path / "out.csv.partial"
     assert [line for line in err.splitlines() if "interrupted" in line] == [
-        f"rowlib measure: interrupted: {out} holds the 2 frames measured so far, as whole rows "
-        f"(run again with --resume to go on)"]
-    text = out.read_text()
+        f"rowlib measure: interrupted: {out} is not written; {partial} holds the 2 frames measured so far, as "
+        f"whole rows (run again with --resume to go on)"]
+    assert not out.exists()
+    text = partial.read_text()
     assert text.endswith("\n")
     rows = list(csv.reader(text.splitlines()))
     assert len(rows) == 3 and all(len(r) == len(HEADER) for r in rows)
-    # the same interrupt under --overwrite keeps whole rows too (the temporary file is renamed)
+    # --resume goes on with the partial file and renames it when the run ends
     calls.clear()
-    status, _ = run([d, "--crop", "maize", "--out", out, tint_arg(tint), "--overwrite", "--quiet"], capsys)
-    assert status == 130 and len(read_rows(out)) == 2 and not list(tmp_path.glob(".out.csv*"))
+    assert run([d, "--crop", "maize", "--out", out, tint_arg(tint), "--resume", "--quiet"], capsys)[0] == 0
+    assert len(calls) == 2 and not partial.exists()
+    assert [Path(r["source"]).name for r in read_rows(out)] == ["f0.png", "f1.png", "f2.png", "f3.png"]
 
 
 def test_internal_error_names_the_frame_traceback_only_with_debug(tmp_path, frames, tint, monkeypatch, capsys):
