@@ -9,6 +9,9 @@ PermissionError.
 """
 
 import csv
+import os
+import signal
+import stat
 import dataclasses
 import json
 import subprocess
@@ -652,3 +655,251 @@ def test_ten_lines_use_their_own_threshold(tmp_path, frames, tint, capsys):
                        tint_arg(tint)], capsys)
     assert status == 0, err
     assert f"confidence >= {DEFAULT_MIN_CONFIDENCE['pattern']:g}" in err
+
+
+# ---------------------------------------------------------------- nothing lost (issue 29)
+def _stop_on(n, what):
+    """A Guidance.measure that stops the run on its n-th call (1-based) with ``what``."""
+    real, calls = Guidance.measure, []
+
+    def measure(self, rgb):
+        calls.append(1)
+        if len(calls) == n:
+            what()
+        return real(self, rgb)
+    return measure
+
+
+def _raise(exc):
+    def go():
+        raise exc
+    return go
+
+
+@pytest.mark.parametrize("stop, status", [
+    (_raise(KeyboardInterrupt), 130),                              # Ctrl-C on the third frame
+    (lambda: os.kill(os.getpid(), signal.SIGTERM), 143),           # SIGTERM on the third frame
+    (_raise(RuntimeError("boom")), 1),                             # an internal error on the first frame
+])
+def test_a_run_that_stops_leaves_the_previous_output_as_it_was(tmp_path, frames, tint, monkeypatch, capsys,
+                                                               stop, status):
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(4):
+        write_png(d / f"f{i}.png", frames[i % 3])
+    out = tmp_path / "out.csv"
+    args = [d, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"]
+    assert run(args, capsys)[0] == 0
+    before = out.read_bytes()
+    first_frame = status == 1
+    monkeypatch.setattr(Guidance, "measure", _stop_on(1 if first_frame else 3, stop))
+    got, err = run(args + ["--overwrite"], capsys)
+    assert got == status and "Traceback" not in err
+    assert out.read_bytes() == before
+    partial = tmp_path / "out.csv.partial"
+    if first_frame:                          # nothing measured: no partial file either
+        assert not partial.exists() and f"{out} is as it was; no frame was measured" in err
+    else:
+        assert f"{out} is as it was; {partial} holds the 2 frames measured so far" in err
+        assert [Path(r["source"]).name for r in read_rows(partial)] == ["f0.png", "f1.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["in", "out.csv"] + ([] if first_frame else
+                                                                                      ["out.csv.partial"]))
+
+
+def test_a_replaced_output_keeps_its_permissions(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "out.csv"
+    out.write_text("old")
+    out.chmod(0o640)
+    assert run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overwrite"],
+               capsys)[0] == 0
+    assert len(read_rows(out)) == 1 and stat.S_IMODE(out.stat().st_mode) == 0o640
+
+
+def test_a_partial_file_is_refused_without_resume_or_overwrite(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "out.csv"
+    partial = tmp_path / "out.csv.partial"
+    partial.write_text(",".join(HEADER) + "\n")
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint)], capsys)
+    assert status == 2 and str(partial) in err and "--resume" in err and not out.exists()
+
+
+PNG_BYTES = cv2.imencode(".png", np.zeros((4, 4, 3), np.uint8))[1].tobytes()
+
+
+@pytest.mark.parametrize("content", [
+    b"x,y\n1,2\n",                                                  # another CSV
+    b"my notes, not a table",                                       # plain text without a newline
+    PNG_BYTES,                                                      # an image
+    (",".join(HEADER) + "\na.png,zero,,0.1,0.5,true,0.1,false\n").encode(),   # rowlib's header, a foreign row
+], ids=["other-header", "text-without-newline", "png", "foreign-row"])
+def test_resume_refuses_a_file_that_is_not_rowlib_csv_and_leaves_it_untouched(tmp_path, frames, tint, capsys,
+                                                                               content):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "other.csv"
+    out.write_bytes(content)
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--resume"], capsys)
+    assert status == 2 and str(out) in err and "left as it is" in err and "Traceback" not in err
+    assert out.read_bytes() == content
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "other.csv"]
+
+
+def test_resume_of_a_cut_row_leaves_the_file_untouched_until_the_run_ends(tmp_path, frames, tint, monkeypatch,
+                                                                           capsys):
+    d = tmp_path / "in"
+    d.mkdir()
+    write_png(d / "a.png", frames[0])
+    write_png(d / "b.png", frames[1])
+    out = tmp_path / "out.csv"
+    args = [d, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"]
+    assert run(args, capsys)[0] == 0
+    cut = out.read_bytes()[:-12]                     # a killed run: its last row is cut
+    out.write_bytes(cut)
+    monkeypatch.setattr(Guidance, "measure", _stop_on(1, _raise(KeyboardInterrupt)))
+    assert run(args + ["--resume"], capsys)[0] == 130
+    assert out.read_bytes() == cut                   # not even the cut row was taken away
+    monkeypatch.undo()
+    assert run(args + ["--resume"], capsys)[0] == 0
+    assert [Path(r["source"]).name for r in read_rows(out)] == ["a.png", "b.png"]
+
+
+def test_overlays_never_replace_a_file_rowlib_did_not_write(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    over = tmp_path / "over"
+    over.mkdir()
+    (over / "a_000000.png").write_bytes(b"the user's own picture")
+    for mode in ("--overwrite", "--resume"):
+        status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint),
+                           "--quiet", "--overlay", over, mode], capsys)
+        assert status == 2 and "a_000000.png" in err and "did not write" in err
+        assert (over / "a_000000.png").read_bytes() == b"the user's own picture"
+        assert not (tmp_path / "o.csv").exists()
+    # rowlib's own overlays (listed in the folder's manifest) are replaced with --overwrite
+    (over / "a_000000.png").unlink()
+    args = [tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint), "--quiet",
+            "--overlay", over]
+    assert run(args, capsys)[0] == 0
+    assert run(args + ["--overwrite"], capsys)[0] == 0
+    # an MP4 that rowlib did not write is not replaced either
+    (tmp_path / "video.mp4").write_bytes(b"someone's film")
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "p.csv", tint_arg(tint),
+                       "--overlay", tmp_path / "video.mp4", "--overwrite"], capsys)
+    assert status == 2 and "not written by rowlib" in err
+    assert (tmp_path / "video.mp4").read_bytes() == b"someone's film"
+
+
+def test_an_output_that_is_an_input_is_refused_before_anything_is_read(tmp_path, frames, tint, monkeypatch,
+                                                                        capsys):
+    d = tmp_path / "in"
+    d.mkdir()
+    write_png(d / "a.png", frames[0])
+    video = write_mp4(tmp_path / "clip.mp4", frames[:2])
+    before = {p: p.read_bytes() for p in (d / "a.png", video)}
+    monkeypatch.setattr(Guidance, "measure", _stop_on(1, _raise(AssertionError("a frame was measured"))))
+    cases = [([d, "--out", d / "a.png"], "--out"),
+             ([video, "--out", tmp_path / "o.csv", "--overlay", video], "--overlay"),
+             ([d, "--out", tmp_path / "o.csv", "--overlay", d], "--overlay"),
+             ([str(d / "*.png"), "--out", tmp_path / "o.csv", "--overlay", d], "--overlay")]
+    for args, option in cases:
+        status, err = run([*args, "--crop", "maize", tint_arg(tint), "--overwrite"], capsys)
+        assert status == 2 and option in err and "input" in err, err
+    assert {p: p.read_bytes() for p in before} == before
+    assert sorted(p.name for p in d.iterdir()) == ["a.png"] and not (tmp_path / "o.csv").exists()
+
+
+def test_outputs_that_are_not_regular_files_are_refused(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    for out, mode in ((fifo, "--overwrite"), ("/dev/null", "--resume"), ("/dev/stdout", None)):
+        status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet",
+                           *([mode] if mode else [])], capsys)
+        assert status == 2 and f"--out {out} is not a regular file" in err and "--out -" in err
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint),
+                       "--overlay", "/dev/null"], capsys)
+    assert status == 2 and "--overlay /dev/null" in err
+
+
+def test_out_dash_writes_the_csv_to_standard_output(tmp_path, frames, tint, monkeypatch, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    monkeypatch.chdir(tmp_path)
+    status = main(["measure", "a.png", "--crop", "maize", "--out", "-", tint_arg(tint)])
+    out, err = capsys.readouterr()
+    assert status == 0
+    rows = list(csv.reader(out.splitlines()))
+    assert tuple(rows[0]) == HEADER and [r[0] for r in rows[1:]] == ["a.png"]
+    assert "wrote standard output" in err and "a.png" not in out.splitlines()[0]
+    assert sorted(os.listdir(tmp_path)) == ["a.png"]
+    assert main(["measure", "a.png", "--crop", "maize", "--out", "-", "--resume"]) == 2
+
+
+# ---------------------------------------------------------------- user errors before any file (issue 29)
+def _no_file_created(tmp_path, before):
+    return sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_user_errors_exit_2_naming_the_path_before_any_file_is_created(tmp_path, frames, tint, monkeypatch,
+                                                                       capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    (tmp_path / "file.txt").write_text("a file")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    real_access, real_listdir = os.access, os.listdir
+    # root writes and reads through any mode bits: simulate the refusals
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != locked and real_access(p, mode, **kw))
+    monkeypatch.setattr(os, "listdir", lambda p=".": (_ for _ in ()).throw(PermissionError(13, "Permission denied"))
+                        if Path(p) == photos else real_listdir(p))
+    a = tmp_path / "a.png"
+    cases = [
+        ([a, "--out", locked / "o.csv"], f"--out {locked / 'o.csv'}: cannot write in the folder {locked}"),
+        ([a, "--out", locked / "new" / "o.csv"], f"cannot write in the folder {locked}"),
+        ([a, "--out", tmp_path / "o.csv", "--overlay", locked / "over"], f"--overlay {locked / 'over'}"),
+        ([a, "--out", tmp_path / "file.txt" / "o.csv"], f"{tmp_path / 'file.txt'} is a file, not a folder"),
+        ([photos, "--out", tmp_path / "o.csv"], f"INPUT {photos}: cannot list the folder (Permission denied)"),
+        (["100000", "--out", tmp_path / "o.csv"], "INPUT 100000: no such file, and not a camera index (0 to 99)"),
+        ([a, "--out", tmp_path / ("x" * 240 + ".csv")], "the file name is 244 bytes"),
+        ([a, "--out", tmp_path / "o.csv", "--mask-frames", str(10 ** 9)], "--mask-frames 1000000000"),
+    ]
+    for args, message in cases:
+        status, err = run([*args, "--crop", "maize", tint_arg(tint), "--quiet"], capsys)
+        assert status == 2 and message in err, (args, err)
+        assert "Traceback" not in err and _no_file_created(tmp_path, before), args
+
+
+def test_an_overlay_name_too_long_for_the_file_system_is_shortened(tmp_path, frames, tint, capsys):
+    long = tmp_path / ("field_" + "a" * 240 + ".png")
+    short = tmp_path / ("field_" + "a" * 240 + "b.png")     # cut to the same prefix: told apart by a hash
+    write_png(long, frames[0])
+    write_png(short, frames[1])
+    over = tmp_path / "over"
+    status, err = run([long, short, "--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint), "--quiet",
+                       "--overlay", over], capsys)
+    assert status == 0, err
+    names = sorted(p.name for p in over.glob("*.png"))
+    assert len(names) == 2 and all(n.startswith("field_aaa") and n.endswith("_000000.png") for n in names)
+    assert all(len(n.encode()) + 14 <= os.pathconf(over, "PC_NAME_MAX") for n in names)
+
+
+def test_file_names_are_printed_escaped_and_csv_text_cells_cannot_be_formulas(tmp_path, frames, tint, monkeypatch,
+                                                                                capsys):
+    (tmp_path / "x\nrowlib measure: error: forged.png").write_bytes(b"not an image")
+    names = ["=1+2.png", "-3.png", "@sum.png", "+4.png", "'quote.png"]
+    for name in names:
+        write_png(tmp_path / name, frames[0])
+    monkeypatch.chdir(tmp_path)          # the source cells are then the bare names
+    args = [".", "--crop", "maize", "--out", "out.csv", tint_arg(tint), "--quiet"]
+    status, err = run(args, capsys)
+    assert status == 2
+    assert not any(line.startswith("rowlib measure: error: forged") for line in err.splitlines())
+    assert "x\\nrowlib measure: error: forged.png: undecodable" in err
+    rows = read_rows(tmp_path / "out.csv")
+    assert sorted(r["source"] for r in rows) == sorted("'" + n for n in names)
+    assert all(r["offset_m"] == f"{float(r['offset_m']):.4f}" for r in rows)   # numbers stay numbers
+    # --resume reads the escaped names back: nothing is measured again
+    assert run(args + ["--resume"], capsys)[0] == 2
+    assert len(read_rows(tmp_path / "out.csv")) == len(names)
