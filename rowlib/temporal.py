@@ -216,6 +216,7 @@ class OffsetFilter:
 
     def _predict(self, dt):
         """State and covariance predicted ``dt`` seconds on; None when the covariance would overflow."""
+        dt = np.float64(dt)  # a Python float's ** raises OverflowError; numpy's gives inf, refused below
         with np.errstate(over="ignore", invalid="ignore"):
             F = np.array([[1.0, dt], [0.0, 1.0]])
             q = self.accel_m2_s3
@@ -276,7 +277,8 @@ class OffsetFilter:
         return FilteredMeasurement(float(self._x[0]), float(self._x[1]), False, 0.0, z, c)
 
     def _start(self, z, c):
-        r = (self.noise_m / c) ** 2
+        with np.errstate(over="ignore"):
+            r = np.float64(self.noise_m / c) ** 2  # numpy: inf (refused), not OverflowError
         return np.array([z, 0.0]), np.diag([r, 1.0])  # rate unknown: about 1 m/s
 
     def _updated(self, z, c, dt, restart):
@@ -294,7 +296,7 @@ class OffsetFilter:
                     x, P = self._start(z, c)
                 else:
                     x, P = predicted
-                    r = (self.noise_m / c) ** 2
+                    r = np.float64(self.noise_m / c) ** 2  # numpy: inf (refused), not OverflowError
                     K = P[:, 0] / (P[0, 0] + r)
                     x, P = x + K * (z - x[0]), P - np.outer(K, P[0, :])
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):

@@ -903,3 +903,31 @@ def test_file_names_are_printed_escaped_and_csv_text_cells_cannot_be_formulas(tm
     # --resume reads the escaped names back: nothing is measured again
     assert run(args + ["--resume"], capsys)[0] == 2
     assert len(read_rows(tmp_path / "out.csv")) == len(names)
+
+
+def test_before_the_first_accepted_frame_the_filtered_offset_is_empty(tmp_path, frames, tint, capsys):
+    soil = np.zeros_like(frames[0]) + np.array([120, 90, 70], np.uint8)   # bare soil: no pattern, confidence 0
+    video = write_mp4(tmp_path / "drive.mp4", [soil, frames[0], soil], fps=5.0)
+    for extra in ([], ["--offset-filter", "kalman"]):
+        out = tmp_path / f"out{len(extra)}.csv"
+        status, err = run([video, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--min-confidence",
+                           "0.1", *extra], capsys)
+        assert status == 0, err
+        rows = read_rows(out)
+        assert [r["holding"] for r in rows] == ["true", "false", "true"]
+        assert rows[0]["filtered_offset_m"] == ""                         # nothing to follow yet: not 0
+        assert rows[2]["filtered_offset_m"] == rows[1]["filtered_offset_m"] != ""
+
+
+def test_a_video_shorter_than_it_says_gets_a_note(tmp_path, frames, tint, capsys):
+    path = tmp_path / "cut.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (320, 240))
+    for rgb in frames * 2:
+        writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    writer.release()
+    path.write_bytes(path.read_bytes()[: path.stat().st_size * 2 // 3])
+    out = tmp_path / "o.csv"
+    status, err = run([path, "--crop", "maize", "--out", out, tint_arg(tint)], capsys)
+    n = len(read_rows(out))
+    assert status == 0 and 0 < n < 6
+    assert f"rowlib measure: note: {path}: the video ends after {n} frames, before the 6 frames it declares" in err

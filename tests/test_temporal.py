@@ -123,3 +123,37 @@ def test_temporal_guidance_with_one_frame_is_the_method(cam):
     tg3 = TemporalGuidance(g, mask_frames=3)
     tg3.measure_mask(mask), tg3.measure_mask(np.zeros_like(mask))
     assert tg3.measure_mask(mask).offset_m == want.offset_m
+
+
+@pytest.mark.parametrize("model", ["kalman", "iir"])
+def test_offsets_beyond_a_row_spacing_from_the_last_are_outliers(model):
+    f = OffsetFilter(0.1, model=model, min_confidence=0.2, row_spacing_m=0.75)
+    r = f.update(49.0, 0.25)                     # before any accepted frame: 49 m from the reference position
+    assert r.holding and r.offset_m == 0.0
+    assert not f.update(0.10, 0.9).holding
+    r = f.update(0.10 + 0.76, 0.9)               # more than a row spacing from the last filtered offset
+    assert r.holding and r.offset_m == pytest.approx(0.10) and r.measured_offset_m == pytest.approx(0.86)
+    r = f.update(0.10 + 0.74, 0.9)               # within one: taken
+    assert not r.holding
+    with pytest.raises(ValueError, match="row_spacing_m"):
+        OffsetFilter(0.1, row_spacing_m=0.0)
+
+
+@pytest.mark.parametrize("model", ["kalman", "iir"])
+def test_the_filter_never_overflows(model):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")           # an overflow warning of numpy fails the test
+        f = OffsetFilter(0.1, model=model, min_confidence=0.0)
+        results = [f.update(1e308, 1.0), f.update(-1e308, 1.0), f.update(0.0, 1e-300),
+                   f.update(0.05, 1.0, dt_s=1e300), f.update(1e307, 1.0, dt_s=1e-300)]
+        g = OffsetFilter(0.1, model=model, min_confidence=0.1)
+        results.append(g.update(0.02, 1.0))
+        for _ in range(50):                      # a long hold, the uncertainty growing past any float
+            results.append(g.update(0.0, 0.0, dt_s=1e200))
+        results.append(g.update(0.03, 1.0))
+    for r in results:
+        assert np.isfinite([r.offset_m, r.rate_m_s, r.hold_s]).all()
+    assert results[0].offset_m == 1e308 and results[1].holding   # a step to -1e308 would overflow: held
+    assert not results[-1].holding and results[-1].offset_m == pytest.approx(0.03, abs=0.01)
