@@ -574,6 +574,26 @@ def test_predict_refuses_a_folder_with_other_files(tmp_path, capsys):
     assert sorted(p.name for p in out_dir.iterdir()) == ["crop_row_001.txt", "notes.md"]  # not a result: kept
 
 
+def test_predict_overwrite_deletes_only_result_files_it_writes(tmp_path, capsys):
+    images = image_folder(tmp_path, numbers=(1,))
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    rows = np.tile([100.0, 160.0, 220.0], (240, 1))
+    crbd.write_rows(out_dir / "crop_row_099.txt", rows)             # a result of another image: deleted
+    crbd.write_rows(out_dir / "crop_row_099.tmg", rows)             # TMGEM's: kept
+    (out_dir / "crop_row_098.TXT").write_text("not a name predict writes")
+    (out_dir / "notes.md").write_text("mine")
+    status, out, err = cli(capsys, "predict", images, out_dir, "--overwrite")
+    assert status == 0 and "deleted" in err and "crop_row_099.txt" in err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["crop_row_001.txt", "crop_row_098.TXT", "crop_row_099.tmg",
+                                                         "notes.md"]
+    with pytest.raises(SystemExit):
+        crbd.main(["predict", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "crop_row_NNN.txt files of images not in images_dir are deleted" in text
+    assert "no other file is replaced or deleted (a .tmg, notes)" in text
+
+
 def test_internal_error_exits_1(tmp_path, capsys, monkeypatch):
     images = image_folder(tmp_path, numbers=(1,))
 

@@ -724,9 +724,10 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
     ``out_dir`` must hold nothing but results of the input's images (a
     re-run into the same folder is fine): any other file would be scored
     with this run's results. Unless ``overwrite`` is set such a folder is
-    refused before any work; with ``overwrite`` the results of other images
-    (``crop_row_NNN.txt`` / ``.tmg``) are deleted after the run, and other
-    files are left alone (they are never scored).
+    refused before any work; with ``overwrite`` the ``crop_row_NNN.txt``
+    results of other images are deleted after the run (:func:`_stale_results`:
+    the only files of the kind this function writes), and every other file
+    (a ``.tmg`` of TMGEM, notes) is left alone.
 
     Parameters
     ----------
@@ -763,7 +764,7 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
             f"out_dir={str(out_dir)!r} already holds {len(others)} files that are not results of the "
             f"{len(images)} images of images_dir={str(images_dir)!r} ({shown}); they would be scored with this "
             "run's results: choose an empty folder, or pass --overwrite (overwrite=True) to delete the other "
-            "results (crop_row_NNN.txt/.tmg) after the run"
+            "crop_row_NNN.txt results after the run (other files are kept)"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     fits, problems, removed = {}, [], []
@@ -788,11 +789,16 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         fits[n] = fit
         if progress is not None:
             progress(n, fit)
-    for p in others:
-        if overwrite and _NAME_RE.match(p.name) and p.suffix.lower() in (".txt", ".tmg") and not p.is_dir():
-            p.unlink()
-            removed.append(p)
+    for p in _stale_results(others) if overwrite else ():
+        p.unlink()
+        removed.append(p)
     return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+
+
+def _stale_results(paths) -> list[Path]:
+    """The files of ``paths`` that ``predict --overwrite`` deletes: results named as it writes them,
+    ``crop_row_NNN.txt`` (a regular file or a link), never a ``.tmg`` or anything else."""
+    return [p for p in paths if re.fullmatch(r"crop_row_\d+\.txt", p.name) and not p.is_dir()]
 
 
 def predict_folder(images_dir, out_dir, *, overwrite: bool = False, progress=None, **fit_kwargs) -> dict[int, RowFit]:
@@ -1291,8 +1297,9 @@ def main(argv=None) -> int:
     p.add_argument("out_dir", help="folder for the results (created if missing); it may hold only results of "
                    "these images, e.g. from an earlier run")
     p.add_argument("--overwrite", action="store_true",
-                   help="accept an out_dir holding other files: after the run, delete the results "
-                   "(crop_row_NNN.txt/.tmg) of images not in images_dir; other files are left alone")
+                   help="accept an out_dir holding other files: this run's crop_row_NNN.txt files are replaced, "
+                   "and after the run the crop_row_NNN.txt files of images not in images_dir are deleted; no "
+                   "other file is replaced or deleted (a .tmg, notes)")
     p.set_defaults(func=_cmd_predict)
     s = sub.add_parser("score", help="print the mean and median CRDA of a folder of results",
                        description="Score every crop_row_NNN.txt (or .tmg) of PRED_DIR against "
