@@ -387,7 +387,9 @@ def partial_path(out: Path) -> Path:
 
 def _format_row(values) -> str:
     buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(values)
+    # the writer quotes only the "\n" of its line ends; a "\r" in a file name must be quoted for readers too
+    quoting = csv.QUOTE_ALL if any("\r" in str(v) for v in values) else csv.QUOTE_MINIMAL
+    csv.writer(buf, lineterminator="\n", quoting=quoting).writerow(values)
     return buf.getvalue()
 
 
@@ -446,8 +448,11 @@ def read_resume(path) -> tuple[dict[str, set[int]], str]:
     header = _format_row(HEADER)
     try:
         text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise UsageError(f"--resume: {path} is not a rowlib measure CSV (not UTF-8 text); it is left as it is") from None
+    except UnicodeDecodeError as exc:
+        if exc.reason != "unexpected end of data":  # not a character cut by a killed run
+            raise UsageError(f"--resume: {path} is not a rowlib measure CSV (not UTF-8 text); it is left as it "
+                             f"is") from None
+        text = data[:exc.start].decode("utf-8")     # the cut row is measured again
     if not text.startswith(header):
         raise UsageError(f"--resume: {path} is not a rowlib measure CSV (it begins {text[:60]!r}, expected the "
                          f"header line {header.strip()!r}); it is left as it is")
@@ -461,7 +466,8 @@ def read_resume(path) -> tuple[dict[str, set[int]], str]:
         except StopIteration:
             break
         except csv.Error as exc:
-            if not text.endswith("\n"):    # a cut last row (inside quotes, say): measured again
+            # a last row cut inside its quotes (a file name with a newline), or cut elsewhere: measured again
+            if not text.endswith("\n") or "unexpected end of data" in str(exc):
                 break
             raise UsageError(f"--resume: {path} is not a rowlib measure CSV: after its row {len(done) + 1}, "
                              f"{exc}; it is left as it is") from None
