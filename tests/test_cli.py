@@ -836,17 +836,33 @@ def test_out_dash_writes_the_csv_to_standard_output(tmp_path, frames, tint, monk
 
 
 # ---------------------------------------------------------------- user errors before any file (issue 29)
-def _no_file_created(tmp_path, before):
-    return sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+USER_ERRORS = {   # the arguments (t: the test's folder) and what the message says
+    "unwritable-out": (lambda t: [t / "a.png", "--out", t / "locked" / "o.csv"],
+                       lambda t: f"--out {t / 'locked' / 'o.csv'}: cannot write in the folder {t / 'locked'}"),
+    "unwritable-new-folder": (lambda t: [t / "a.png", "--out", t / "locked" / "new" / "o.csv"],
+                              lambda t: f"cannot write in the folder {t / 'locked'}"),
+    "unwritable-overlay": (lambda t: [t / "a.png", "--out", t / "o.csv", "--overlay", t / "locked" / "over"],
+                           lambda t: f"--overlay {t / 'locked' / 'over'}: cannot write in the folder"),
+    "out-under-a-file": (lambda t: [t / "a.png", "--out", t / "file.txt" / "o.csv"],
+                         lambda t: f"{t / 'file.txt'} is a file, not a folder"),
+    "unreadable-folder": (lambda t: [t / "photos", "--out", t / "o.csv"],
+                          lambda t: f"INPUT {t / 'photos'}: cannot list the folder (Permission denied)"),
+    "camera-index": (lambda t: ["100000", "--out", t / "o.csv"],
+                     lambda t: "INPUT 100000: no such file, and not a camera index (0 to 99)"),
+    "out-name-too-long": (lambda t: [t / "a.png", "--out", t / ("x" * 240 + ".csv")],
+                          lambda t: "the file name is 244 bytes"),
+    "mask-frames-memory": (lambda t: [t / "a.png", "--out", t / "o.csv", "--mask-frames", str(10 ** 9)],
+                           lambda t: "--mask-frames 1000000000: 1000000000 masks of 240x320 px need"),
+}
 
 
+@pytest.mark.parametrize("case", USER_ERRORS)
 def test_user_errors_exit_2_naming_the_path_before_any_file_is_created(tmp_path, frames, tint, monkeypatch,
-                                                                       capsys):
+                                                                       capsys, case):
     write_png(tmp_path / "a.png", frames[0])
     (tmp_path / "file.txt").write_text("a file")
-    locked = tmp_path / "locked"
+    locked, photos = tmp_path / "locked", tmp_path / "photos"
     locked.mkdir()
-    photos = tmp_path / "photos"
     photos.mkdir()
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     real_access, real_listdir = os.access, os.listdir
@@ -854,21 +870,11 @@ def test_user_errors_exit_2_naming_the_path_before_any_file_is_created(tmp_path,
     monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != locked and real_access(p, mode, **kw))
     monkeypatch.setattr(os, "listdir", lambda p=".": (_ for _ in ()).throw(PermissionError(13, "Permission denied"))
                         if Path(p) == photos else real_listdir(p))
-    a = tmp_path / "a.png"
-    cases = [
-        ([a, "--out", locked / "o.csv"], f"--out {locked / 'o.csv'}: cannot write in the folder {locked}"),
-        ([a, "--out", locked / "new" / "o.csv"], f"cannot write in the folder {locked}"),
-        ([a, "--out", tmp_path / "o.csv", "--overlay", locked / "over"], f"--overlay {locked / 'over'}"),
-        ([a, "--out", tmp_path / "file.txt" / "o.csv"], f"{tmp_path / 'file.txt'} is a file, not a folder"),
-        ([photos, "--out", tmp_path / "o.csv"], f"INPUT {photos}: cannot list the folder (Permission denied)"),
-        (["100000", "--out", tmp_path / "o.csv"], "INPUT 100000: no such file, and not a camera index (0 to 99)"),
-        ([a, "--out", tmp_path / ("x" * 240 + ".csv")], "the file name is 244 bytes"),
-        ([a, "--out", tmp_path / "o.csv", "--mask-frames", str(10 ** 9)], "--mask-frames 1000000000"),
-    ]
-    for args, message in cases:
-        status, err = run([*args, "--crop", "maize", tint_arg(tint), "--quiet"], capsys)
-        assert status == 2 and message in err, (args, err)
-        assert "Traceback" not in err and _no_file_created(tmp_path, before), args
+    args, message = USER_ERRORS[case]
+    status, err = run([*args(tmp_path), "--crop", "maize", tint_arg(tint), "--quiet"], capsys)
+    assert status == 2 and message(tmp_path) in err, err
+    assert "Traceback" not in err
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before      # no file created
 
 
 def test_an_overlay_name_too_long_for_the_file_system_is_shortened(tmp_path, frames, tint, capsys):
