@@ -47,8 +47,9 @@ from ._io import atomic_write
 from .sources import MIN_SIZE_PX, ImageFile, RosBag, Video, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
-__all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE",
-           "ALL_LINES_MIN_CONFIDENCE", "FEW_LINES_MIN_CONFIDENCE"]
+__all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "read_resume", "partial_path", "HEADER",
+           "DEFAULT_MIN_CONFIDENCE", "ALL_LINES_MIN_CONFIDENCE", "FEW_LINES_MIN_CONFIDENCE", "PARTIAL_SUFFIX",
+           "OVERLAY_MANIFEST"]
 
 #: Columns of the output CSV.
 HEADER = ("source", "frame", "time_s", "offset_m", "confidence", "accepted", "filtered_offset_m", "holding")

@@ -15,7 +15,8 @@ Inputs
 - a folder: its image files (by extension, see :data:`IMAGE_EXTENSIONS`), in
   natural order (``2.png`` before ``10.png``); a folder holding
   ``metadata.yaml`` is a ROS 2 bag;
-- a glob (``'frames/*.jpg'``, ``'**'`` recurses), in natural order;
+- a glob (``'frames/*.jpg'``, ``'**'`` recurses, never into a symbolic link
+  to a folder), in natural order; a file reached by two paths is read once;
 - a video file (by extension, :data:`VIDEO_EXTENSIONS`), read with
   ``cv2.VideoCapture``; ``time_s`` is ``frame / fps``;
 - a camera index (an integer such as ``0``): ``cv2.VideoCapture(index)``,
@@ -27,7 +28,9 @@ Inputs
   ``time_s`` is the record time since the start of the bag.
 
 Grayscale frames (one channel, or three equal channels) are refused: the Lab
-segmentation of section 2.1 needs colour.
+segmentation of section 2.1 needs colour. A video that ends before the frame
+count it declares, or an animated image of which only the first frame is
+read, adds a note to :attr:`Source.notes` saying how many frames were read.
 """
 
 from __future__ import annotations
@@ -426,7 +429,16 @@ def open_inputs(inputs, *, topic: str | None = None) -> tuple[list[Source], list
         One per file, camera or bag; an input that cannot be read is a source
         that yields only its error, so that it is reported with the frames.
     notes : list of str
-        What the caller should tell the user (skipped files, duplicates).
+        What the caller should tell the user (skipped files, a file given
+        twice or reached by two paths: measured once). What reading a
+        source finds later is in its :attr:`Source.notes`.
+
+    Raises
+    ------
+    ValueError
+        For a folder that cannot be listed, or a number that is neither a
+        file nor a camera index (0 to :data:`MAX_CAMERA_INDEX`): nothing of
+        such an input could be measured.
     """
     sources, notes, seen = [], [], {}
 
