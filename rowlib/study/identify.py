@@ -56,7 +56,7 @@ from .whatif import Case, case_options
 __all__ = ["SPLIT", "ROLES", "load_split", "split_rule", "cells_of_role", "preset_space", "preset_case",
            "calibration_sweeps", "score_cells", "score_calibration", "evaluate", "run_search", "confirm",
            "SEARCH_TABLE", "SEARCH_DIR", "load_study", "search_history", "search_importances",
-           "write_preset_values", "main"]
+           "write_preset_values", "identification_state", "main"]
 
 #: The pre-registered split of the paper's counted cells (``table, crop, algorithm, variant, condition,
 #: metric, role``), committed before the first search.
@@ -340,6 +340,37 @@ def search_importances(folder=SEARCH_DIR) -> pd.DataFrame:
     study = load_study(folder)
     importances = optuna.importance.get_param_importances(study, evaluator=PedAnovaImportanceEvaluator())
     return pd.DataFrame({"setting": list(importances), "importance": list(importances.values())})
+
+
+def identification_state(table=SEARCH_TABLE, folder=SEARCH_DIR, presets_table=TABLES_DIR / "twin_presets.csv",
+                         n_trials: int = 300) -> dict:
+    """Where the identification stands, for notebook 09 and ``results/README.md``.
+
+    Returns ``text`` (one line), ``trials_done``, ``best`` (the five best trials, or None), ``confirmed``
+    (the confirmation's rows, or None), ``identified`` (whether the preset file holds values) and
+    ``presets`` (``results/tables/twin_presets.csv`` of ``make check``, or None).
+    """
+    table, folder, presets_table = Path(table), Path(folder), Path(presets_table)
+    trials = pd.read_csv(table, keep_default_na=False) if table.is_file() else None
+    confirmed = pd.read_csv(folder / "confirm.csv", keep_default_na=False) if (folder / "confirm.csv").is_file() else None
+    try:
+        paper_preset_values()
+        identified = True
+    except ValueError:
+        identified = False
+    done = 0 if trials is None else len(trials)
+    best = None if trials is None else trials.sort_values(["objective", "trial"], ascending=[False, True]).head(5)
+    if trials is None:
+        text = "the paper twin's search has not started (make identify)"
+    elif not identified:
+        top = best.iloc[0]
+        text = (f"the paper twin's search is at {done} of {n_trials} trials (make identify resumes it); best so far, "
+                f"trial {int(top['trial'])}: {int(top['n_within'])} of {int(top['n_cells'])} calibration cells "
+                f"within tolerance at the search's reduced size; the preset is not identified yet")
+    else:
+        text = f"the paper preset is identified ({done} trials, the best {0 if confirmed is None else len(confirmed)} confirmed)"
+    presets = pd.read_csv(presets_table, dtype={"table": str}) if presets_table.is_file() else None
+    return dict(text=text, trials_done=done, best=best, confirmed=confirmed, identified=identified, presets=presets)
 
 
 def _values_of_row(row, space) -> dict:
