@@ -211,9 +211,12 @@ def test_a_trial_cut_off_is_proposed_again_as_it_was(tmp_path):
 
 
 def test_the_state_says_how_far_the_search_is(tmp_path):
+    preset = tmp_path / "preset.csv"
+    pd.read_csv(identify.PAPER_PRESET_FILE, dtype=str, keep_default_na=False).assign(value="").to_csv(preset, index=False)
     assert "not started" in identify.identification_state(table=tmp_path / "none.csv", folder=tmp_path)["text"]
     paper, split = load_paper_tables(), identify.load_split()
     identify.run_search(3, folder=tmp_path, table=tmp_path / "trials.csv", progress=False,
                         objective=lambda values: identify.score_calibration(_fake_summary(values), paper, split))
-    state = identify.identification_state(table=tmp_path / "trials.csv", folder=tmp_path, n_trials=300)
+    state = identify.identification_state(table=tmp_path / "trials.csv", folder=tmp_path, n_trials=300,
+                                          preset_file=preset)
     assert state["trials_done"] == 3 and "3 of 300 trials" in state["text"] and len(state["best"]) == 3

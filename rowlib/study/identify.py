@@ -343,7 +343,7 @@ def search_importances(folder=SEARCH_DIR) -> pd.DataFrame:
 
 
 def identification_state(table=SEARCH_TABLE, folder=SEARCH_DIR, presets_table=TABLES_DIR / "twin_presets.csv",
-                         n_trials: int = 300) -> dict:
+                         n_trials: int = 300, preset_file=None) -> dict:
     """Where the identification stands, for notebook 09 and ``results/README.md``.
 
     Returns ``text`` (one line), ``trials_done``, ``best`` (the five best trials, or None), ``confirmed``
@@ -354,7 +354,7 @@ def identification_state(table=SEARCH_TABLE, folder=SEARCH_DIR, presets_table=TA
     trials = pd.read_csv(table, keep_default_na=False) if table.is_file() else None
     confirmed = pd.read_csv(folder / "confirm.csv", keep_default_na=False) if (folder / "confirm.csv").is_file() else None
     try:
-        paper_preset_values()
+        paper_preset_values(preset_file)
         identified = True
     except ValueError:
         identified = False
