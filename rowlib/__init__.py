@@ -27,7 +27,8 @@ Layout
 The top-level modules are the per-frame core, what a cultivator runs: camera
 (2.2, 2.3.3 geometry), crop (2.4), segmentation (2.1), measurement, multiband
 (2.3.1), single_histogram (2.3.2), pattern (2.3.3-2.3.4), guidance (Fig. 8),
-selfcal (real images, beyond the paper), temporal (3.6: mask averaging and the
+selfcal (real images, beyond the paper), mount (the camera's height and tilt
+measured from the rows), temporal (3.6: mask averaging and the
 offset filter); private modules hold the fast path of 3.4 (_fast,
 _colour_table, _tint, _kernels). The command line (cli, sources) reads
 photos, videos, cameras and ROS bags. They import numpy, OpenCV and scipy

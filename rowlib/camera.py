@@ -208,6 +208,46 @@ class Camera:
         fov = (math.degrees(2 * math.atan(h / 2 / fy)), math.degrees(2 * math.atan(w / 2 / fx)))
         return cls(height_m, tilt_deg, fov, (h, w), tuple(d), (fx, fy, cx, cy))
 
+    @classmethod
+    def from_rows(cls, frames, crop, *, fov_deg=None, dist=None, size=None):
+        """The height and tilt of a camera measured from frames of rows on flat ground.
+
+        A thin front to :func:`rowlib.mount.fit_mount` (see there and its
+        module for the model): the rows of each frame are found by
+        :func:`rowlib.selfcal.fit_rows`, their vanishing point and spacing
+        refined by a straight-row fit of the row edges on the lower image,
+        and the frames combined by their median, outliers rejected.
+
+        Parameters
+        ----------
+        frames : sequence of (H, W, 3) uint8 RGB ndarray or (H, W) bool ndarray
+            Frames of the camera (or their plant masks).
+        crop : Crop
+            The crop, for its row spacing.
+        fov_deg : (float, float), optional
+            Field of view (vertical, horizontal); default the paper's (45, 60).
+        dist : (float, float, float, float, float), optional
+            Lens distortion, OpenCV's order; default an ideal lens.
+        size : (int, int), optional
+            Image size (H, W); default the frames'.
+
+        Returns
+        -------
+        camera : Camera
+        report : rowlib.mount.MountFit
+            Per-frame residuals and status, frames used, uncertainty of height and tilt.
+
+        Raises
+        ------
+        ValueError
+            When no frame shows rows, or no frame gives a possible mount; the
+            message names each frame and why.
+        """
+        from .mount import fit_mount  # the fit needs the camera; imported here to keep one import direction
+
+        fit = fit_mount(frames, crop.row_spacing_m, fov_deg=fov_deg, dist=dist, size=size)
+        return fit.camera, fit
+
     def resized(self, size) -> "Camera":
         """The same optics (field of view, distortion, mounting) at another image size.
 
