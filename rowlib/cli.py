@@ -35,11 +35,13 @@ from .camera import Camera
 from .crop import Crop
 from .guidance import METHODS, Guidance
 from .measurement import Measurement
+from .mount import FrameMount, MountFit, fit_mount, row_polylines as mount_row_polylines
 from ._io import atomic_write
 from .sources import MIN_SIZE_PX, ImageFile, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
-__all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "HEADER", "DEFAULT_MIN_CONFIDENCE",
+__all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "draw_calibration", "camera_file_text",
+           "HEADER", "DEFAULT_MIN_CONFIDENCE",
            "ALL_LINES_MIN_CONFIDENCE", "FEW_LINES_MIN_CONFIDENCE"]
 
 #: Columns of the output CSV.
@@ -299,7 +301,7 @@ examples:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``rowlib`` argument parser (one subcommand, ``measure``)."""
+    """The ``rowlib`` argument parser (subcommands ``measure`` and ``calibrate``)."""
     parser = argparse.ArgumentParser(prog="rowlib", description="Crop-row guidance by template matching "
                                      "(De Bortoli et al.) on your own images.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -348,6 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--overwrite", action="store_true", help="replace OUT.csv and overlay files")
     p.add_argument("--quiet", action="store_true", help="no progress bar, notes or summary (errors still)")
     p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    _add_calibrate_parser(sub)
     return parser
 
 
@@ -709,7 +712,7 @@ def _measure(args) -> int:
         if args.debug:
             traceback.print_exc()
         else:
-            _err("rowlib measure: (run with --debug for the traceback)")
+            _err(f"rowlib {args.command}: (run with --debug for the traceback)")
         return 1
     _close(csv_out, overlay, bar)
     if not args.quiet:
@@ -726,6 +729,166 @@ def _close(csv_out, overlay, bar):
         overlay.close()
 
 
+# ---------------------------------------------------------------------------- rowlib calibrate
+_CALIBRATE_DESCRIPTION = """\
+Measure the camera's height and tilt from frames of crop rows on flat ground
+(the rows' vanishing point gives the tilt, their spacing in pixels against the
+crop's row spacing the height) and write the camera file that
+'rowlib measure --camera' reads. The field of view and lens are not measured:
+give them with --fov and --dist (default: the paper's 45 x 60 deg field of
+view and an ideal lens). Prints the fitted values with their uncertainty and
+the frames that were left out (no rows, an outlier, an impossible geometry).
+
+INPUT is what 'rowlib measure' takes: image files, folders, globs, videos,
+a camera index, ROS bags. Every frame must have the same size.
+"""
+
+_CALIBRATE_EPILOG = """\
+exit status: 0 written from every frame; 2 some input or frame could not be
+read (named on stderr; the camera file is written from the others), no frame
+showing rows, an impossible geometry, or bad arguments (nothing written);
+1 internal error.
+
+example:
+  rowlib calibrate field/ --crop maize --fov 45,60 --dist=-0.25,0.05,0,0,0 --out camera.toml
+  rowlib measure run.mp4 --camera camera.toml --crop maize --out run.csv
+"""
+
+
+def _numbers(count: int, what: str):
+    def parse(text: str):
+        try:
+            values = tuple(float(p) for p in text.split(","))
+            if len(values) != count or not all(math.isfinite(x) for x in values):
+                raise ValueError
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what} ({count} numbers separated by commas), "
+                                             f"got {text!r}") from None
+        return values
+    return parse
+
+
+def _add_calibrate_parser(sub):
+    p = sub.add_parser("calibrate", help="measure the camera's height and tilt from frames of crop rows",
+                       description=_CALIBRATE_DESCRIPTION, epilog=_CALIBRATE_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("inputs", nargs="+", metavar="FRAMES", help="images, folders, globs, videos, camera index, ROS bags")
+    p.add_argument("--crop", required=True, metavar="NAME|FILE",
+                   help="maize, soybean, or a crop file (JSON or TOML, as rowlib measure): its row spacing")
+    p.add_argument("--fov", type=_numbers(2, "V,H degrees"), metavar="V,H",
+                   help="field of view, vertical and horizontal, degrees (default 45,60, the paper's)")
+    p.add_argument("--dist", type=_numbers(5, "k1,k2,p1,p2,k3"), metavar="k1,k2,p1,p2,k3",
+                   help="lens distortion in OpenCV's order (default: an ideal lens); with '=' when k1 is negative")
+    p.add_argument("--out", required=True, metavar="CAMERA.toml", help="the camera file to write (.toml or .json)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing camera file")
+    p.add_argument("--overlay", metavar="DIR", help="draw the fitted rows and vanishing point on each frame: "
+                   "one PNG per frame in DIR")
+    p.add_argument("--topic", metavar="/NAME", help="image topic of the ROS bags (needed if a bag has several)")
+    p.add_argument("--max-frames", type=_positive_int, default=50, metavar="N",
+                   help="use at most the first N frames of each input (default 50)")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    return p
+
+
+def camera_file_text(camera: Camera, fit: MountFit, *, json_form: bool = False) -> str:
+    """The camera file of a calibration: the keys :func:`load_camera` reads, the fit's uncertainty as comments (TOML)."""
+    data = {"height_m": round(camera.height_m, 4), "tilt_deg": round(camera.tilt_deg, 3),
+            "fov_deg": list(camera.fov_deg), "size": list(camera.size), "dist": list(camera.dist)}
+    if json_form:
+        return json.dumps(data, indent=2) + "\n"
+    head = [f"# written by rowlib calibrate from {len(fit.frames)} frames ({fit.n_used} used)",
+            f"# height_m +- {fit.height_se_m:.4f}, tilt_deg +- {fit.tilt_se_deg:.3f} (standard errors); "
+            f"rows' yaw {fit.yaw_deg:.2f} deg, roll {fit.roll_deg:.2f} deg (not in the camera)"]
+    body = [f"{k} = {json.dumps(v)}" for k, v in data.items()]
+    return "\n".join(head + body) + "\n"
+
+
+def draw_calibration(rgb, frame: FrameMount, camera: Camera):
+    """A frame with its fitted straight rows and vanishing point drawn on it, as BGR (for OpenCV writers).
+
+    A frame that gave no mount gets its status written on it instead. The
+    vanishing point is marked where it lies inside the image, else its
+    position is written.
+    """
+    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    h, w = bgr.shape[:2]
+    scale = max(0.3, w / 900)
+    thick = max(1, round(w / 320))
+    colour = (0, 230, 255) if frame.status == "used" else (60, 40, 255)   # BGR: yellow used, red left out
+    text = f"{frame.status}"
+    if frame.lines:
+        rows, (u_vp, v_vp) = mount_row_polylines(frame, camera)
+        for line in rows:
+            cv2.polylines(bgr, [np.round(line).astype(np.int32).reshape(-1, 1, 2)], False, colour, thick, cv2.LINE_AA)
+        if 0 <= u_vp < w and 0 <= v_vp < h:
+            cv2.drawMarker(bgr, (int(round(u_vp)), int(round(v_vp))), colour, cv2.MARKER_CROSS, 4 * thick + 6, thick)
+        text = (f"{frame.status[:40]}: tilt {frame.tilt_deg:.1f} deg, height {frame.height_m:.2f} m, "
+                f"vp ({u_vp:.0f}, {v_vp:.0f})")
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    cv2.rectangle(bgr, (0, 0), (min(w - 1, tw + 6), th + base + 6), (0, 0, 0), cv2.FILLED)
+    cv2.putText(bgr, text, (3, th + 3), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
+    return bgr
+
+
+def _calibrate(args) -> int:
+    out = Path(args.out)
+    if out.suffix.lower() not in (".toml", ".json"):
+        raise UsageError(f"--out {out}: the camera file must end in .toml or .json (rowlib measure --camera reads both)")
+    if out.is_dir():
+        raise UsageError(f"--out {out} is a directory; give a camera file name")
+    if out.exists() and not args.overwrite:
+        raise UsageError(f"{out} exists: pass --overwrite to replace it")
+    overlay = Path(args.overlay) if args.overlay else None
+    if overlay is not None and overlay.exists() and not overlay.is_dir():
+        raise UsageError(f"--overlay {overlay} is a file, not a folder")
+    if (overlay is not None and overlay.is_dir() and any(not e.startswith(".") for e in os.listdir(overlay))
+            and not args.overwrite):
+        raise UsageError(f"the overlay folder {overlay} already holds other files: pass --overwrite to replace "
+                         "same-named files")
+    crop = load_crop(args.crop)
+    try:  # the optics alone, checked before any frame is read
+        Camera(1.0, 45.0, args.fov or (45.0, 60.0), (240, 320), args.dist or (0.0,) * 5)
+    except ValueError as exc:
+        raise UsageError(f"--fov/--dist: {exc}") from None
+    sources, notes = open_inputs(args.inputs, topic=args.topic)
+    for note in notes:
+        _err(f"rowlib calibrate: note: {note}")
+    frames, names, keys, n_bad = [], [], [], 0
+    for src in sources:
+        for frame in src.frames(max_frames=args.max_frames):
+            where = _where(src, frame)
+            if frame.error is not None:
+                n_bad += 1
+                _err(f"rowlib calibrate: {where}: {frame.error}")
+            elif frames and frame.rgb.shape[:2] != frames[0].shape[:2]:
+                n_bad += 1
+                _err(f"rowlib calibrate: {where}: wrong size: {frame.rgb.shape[0]}x{frame.rgb.shape[1]} px (HxW), "
+                     f"the first frame ({names[0]}) is {frames[0].shape[0]}x{frames[0].shape[1]}: one camera, "
+                     f"one size")
+            else:
+                frames.append(frame.rgb)
+                names.append(where)
+                keys.append((frame.source, frame.frame or 0))
+    if not frames:
+        raise UsageError("no frame could be read: nothing to calibrate from")
+    try:
+        fit = fit_mount(frames, crop.row_spacing_m, fov_deg=args.fov, dist=args.dist, names=names)
+    except ValueError as exc:
+        raise UsageError(f"cannot calibrate from these frames: {exc}") from None
+    camera = fit.camera
+    text = camera_file_text(camera, fit, json_form=out.suffix.lower() == ".json")
+    atomic_write(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    load_camera(out)  # what rowlib measure --camera will read: fail here, not there
+    if overlay is not None:
+        pngs = _PngOverlays(overlay, sources)
+        for rgb, key, frame in zip(frames, keys, fit.frames):
+            pngs.write(*key, draw_calibration(rgb, frame, camera))
+    print(fit.summary())
+    _err(f"rowlib calibrate: wrote {out} ({fit.n_used} of {len(fit.frames)} frames used"
+         f"{f'; {n_bad} frames not read, named above' if n_bad else ''})")
+    return 2 if n_bad else 0
+
+
 def main(argv=None) -> int:
     """Run the ``rowlib`` command line on ``argv`` (default: ``sys.argv[1:]``) and return the exit status."""
     # FFmpeg's own log lines ("moov atom not found") would repeat what the bad-input message says
@@ -736,17 +899,17 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help (0) or a bad argument (2)
         return int(exc.code or 0)
     try:
-        return _measure(args)
+        return _calibrate(args) if args.command == "calibrate" else _measure(args)
     except UsageError as exc:
-        _err(f"rowlib measure: error: {exc}")
+        _err(f"rowlib {args.command}: error: {exc}")
         return 2
     except KeyboardInterrupt:  # before the loop: nothing written yet
-        _err("rowlib measure: interrupted before any frame was measured")
+        _err(f"rowlib {args.command}: interrupted before any frame was {args.command}d")
         return 130
     except Exception as exc:
-        _err(f"rowlib measure: internal error: {type(exc).__name__}: {exc}")
+        _err(f"rowlib {args.command}: internal error: {type(exc).__name__}: {exc}")
         if args.debug:
             traceback.print_exc()
         else:
-            _err("rowlib measure: (run with --debug for the traceback)")
+            _err(f"rowlib {args.command}: (run with --debug for the traceback)")
         return 1

@@ -57,7 +57,7 @@ from .camera import Camera
 from .segmentation import excess_green, segment_index
 from .selfcal import fit_rows, row_mask
 
-__all__ = ["FrameMount", "MountFit", "fit_mount", "fit_frame", "frame_mask", "TILT_RANGE_DEG", "HEIGHT_RANGE_M",
+__all__ = ["FrameMount", "MountFit", "fit_mount", "fit_frame", "frame_mask", "row_polylines", "TILT_RANGE_DEG", "HEIGHT_RANGE_M",
            "MIN_ROW_CONFIDENCE"]
 
 #: Tilts a fitted mount may have, degrees: outside, the rows give no usable geometry.
@@ -124,6 +124,13 @@ class FrameMount:
         Edge points, rows and image lines of the fit.
     confidence : float
         Eq. (2) confidence of :func:`rowlib.selfcal.fit_rows` on the frame.
+    lines : tuple of float
+        The straight-row fit in de-rolled normalised ideal coordinates,
+        ``(c0, c1, d0, d1, e0, e1)`` (module docstring); empty without one.
+    rows : (int, int)
+        Lowest and highest row index with edge points.
+    v_range_px : (float, float)
+        Top and bottom image line of the edge points.
     """
 
     frame: str
@@ -139,6 +146,9 @@ class FrameMount:
     n_rows: int = 0
     n_lines: int = 0
     confidence: float = math.nan
+    lines: tuple = ()
+    rows: tuple = ()
+    v_range_px: tuple = ()
 
     @property
     def shows_rows(self) -> bool:
@@ -376,6 +386,8 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
         t2, h2, _ = _geometry(q, row_spacing_m)
         jac[:, i] = ((t2 - tilt) / step, (h2 - height) / step)
     var = np.diag(jac @ cov[:4, :4] @ jac.T)
+    common |= dict(lines=tuple(float(q) for q in p), rows=(int(k.min()), int(k.max())),
+                   v_range_px=(float(v.min()), float(v.max())))
     common |= dict(tilt_deg=tilt, height_m=height, yaw_deg=yaw, tilt_se_deg=float(math.sqrt(max(var[0], 0.0))),
                    height_se_m=float(math.sqrt(max(var[1], 0.0))))
     lo_t, hi_t = TILT_RANGE_DEG
@@ -469,3 +481,48 @@ def fit_mount(frames, row_spacing_m: float, *, fov_deg=None, dist=None, size=Non
     return MountFit(camera=camera, frames=tuple(fits), tilt_se_deg=float(tilt_se), height_se_m=float(height_se),
                     yaw_deg=float(np.median([f.yaw_deg for f in used])),
                     roll_deg=float(np.median([f.roll_deg for f in used])))
+
+
+def row_polylines(frame: FrameMount, camera: Camera, *, n_points: int = 60):
+    """The straight rows of a frame's fit in its captured image, and its vanishing point.
+
+    Parameters
+    ----------
+    frame : FrameMount
+        A frame that gave a mount (``frame.lines`` set).
+    camera : Camera
+        The camera's optics (field of view, lens, size).
+    n_points : int
+        Points per row, from the vanishing point's side of the image to the bottom.
+
+    Returns
+    -------
+    rows : list of (n, 2) float ndarray
+        (u, v) pixels of each row with edge points, captured (distorted) image,
+        from the top image line (or the vanishing point) to the bottom line.
+    vanishing_point : (float, float)
+        (u, v) of the rows' vanishing point in the ideal (undistorted) image.
+    """
+    if not frame.lines:
+        raise ValueError(f"frame {frame.frame} has no straight-row fit (status {frame.status!r})")
+    c0, c1, d0, d1, _, _ = frame.lines
+    roll = math.radians(frame.roll_deg)
+    y_vp = -d0 / d1
+    x_vp = c0 + c1 * y_vp
+
+    def to_pixels(xr, yr, distorted):
+        x, y = _rotate(xr, yr, -roll)  # back from the de-rolled frame
+        pts = np.stack([x, y, np.ones_like(x)], axis=1).reshape(-1, 1, 3)
+        dist = camera.dist_coeffs if distorted else np.zeros(5)
+        uv, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), camera.K, dist)
+        return uv.reshape(-1, 2)
+
+    # de-rolled y of the top and bottom image lines (at the image centre), the top one no higher than the vanishing point
+    h = camera.height
+    y_top = max((0.0 - camera.cy) / camera.fy, y_vp + 1e-3)
+    y_bottom = (h - 1.0 - camera.cy) / camera.fy
+    yr = np.linspace(y_top, y_bottom, n_points)
+    rows = [to_pixels(c0 + c1 * yr + k * (d0 + d1 * yr), yr, True)
+            for k in range(frame.rows[0], frame.rows[1] + 1)]
+    vp = to_pixels(np.array([x_vp]), np.array([y_vp]), False)[0]
+    return rows, (float(vp[0]), float(vp[1]))

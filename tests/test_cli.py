@@ -646,3 +646,100 @@ def test_ten_lines_use_their_own_threshold(tmp_path, frames, tint, capsys):
                        tint_arg(tint)], capsys)
     assert status == 0, err
     assert f"confidence >= {DEFAULT_MIN_CONFIDENCE['pattern']:g}" in err
+
+
+# --- rowlib calibrate ------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def unseen_mount(tmp_path_factory):
+    """Ten calibration frames and sixteen frames at known offsets of a mount no default is built on
+    (0.9 m, 35 deg, the paper's field of view and lens), soybean drawn as top views."""
+    from rowlib import PAPER_DIST
+    from rowlib.twin import TwinConfig
+
+    cam = Camera(0.9, 35.0, (45.0, 60.0), (240, 320), PAPER_DIST)
+    twin = FieldTwin(cam, Crop.soybean(), TwinConfig(plants="top", seed=21))
+    root = tmp_path_factory.mktemp("mount")
+    (root / "field").mkdir()
+    (root / "run").mkdir()
+    for i in range(10):
+        write_png(root / "field" / f"f{i:02d}.png", twin.render(0.0, index=i).rgb)
+    truth = {}
+    for i, offset in enumerate(np.linspace(-0.15, 0.15, 16)):
+        truth[f"r{i:02d}.png"] = float(offset)
+        write_png(root / "run" / f"r{i:02d}.png", twin.render(float(offset), index=100 + i).rgb)
+    return cam, root, truth
+
+
+def calibrate(args, capsys):
+    status = main(["calibrate", *map(str, args)])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_calibrate_writes_the_camera_that_measure_follows_the_offset_with(tmp_path, unseen_mount, capsys):
+    cam, root, truth = unseen_mount
+    out = tmp_path / "camera.toml"
+    status, text, err = calibrate([root / "field", "--crop", "soybean", "--fov", "45,60",
+                                   "--dist=-0.25,0.05,0,0,0", "--out", out, "--overlay", tmp_path / "ov"], capsys)
+    assert status == 0, err
+    written = load_camera_file(out)
+    assert abs(written.tilt_deg - 35.0) < 1.0 and abs(written.height_m / 0.9 - 1) < 0.05
+    assert written.dist == cam.dist and written.fov_deg == cam.fov_deg and written.size == cam.size
+    assert "height_m = " in text and "tilt_deg = " in text and "+-" in text and "frames used: " in text
+    assert len(list((tmp_path / "ov").glob("*.png"))) == 10
+    status, err = run([root / "run", "--camera", out, "--crop", "soybean", "--out", tmp_path / "run.csv",
+                       "--quiet"], capsys)
+    assert status == 0, err
+    rows = read_rows(tmp_path / "run.csv")
+    measured = [float(r["offset_m"]) for r in rows]
+    true = [truth[Path(r["source"]).name] for r in rows]
+    assert len(rows) == 16 and np.corrcoef(true, measured)[0, 1] >= 0.95
+
+
+def load_camera_file(path):
+    from rowlib.cli import load_camera
+
+    return load_camera(path)
+
+
+def test_calibrate_never_replaces_a_camera_file_without_overwrite(tmp_path, unseen_mount, capsys):
+    _, root, _ = unseen_mount
+    out = tmp_path / "camera.toml"
+    out.write_text("height_m = 1.0\n")
+    frames = sorted((root / "field").glob("*.png"))[:3]
+    status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out], capsys)
+    assert status == 2 and "exists: pass --overwrite" in err and out.read_text() == "height_m = 1.0\n"
+    status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out, "--overwrite"], capsys)
+    assert status == 0, err
+    assert load_camera_file(out).dist == (0.0,) * 5          # no --dist: an ideal lens, as the file says
+
+
+def test_calibrate_refuses_frames_without_rows_by_name_and_writes_nothing(tmp_path, unseen_mount, capsys):
+    _, root, _ = unseen_mount
+    bare = write_png(tmp_path / "bare.png", np.full((240, 320, 3), (120, 90, 70), np.uint8))
+    out = tmp_path / "camera.toml"
+    status, text, err = calibrate([bare, "--crop", "soybean", "--out", out], capsys)
+    assert status == 2 and "no frame shows rows" in err and "bare.png: no rows" in err and not out.exists()
+    small = write_png(tmp_path / "small.png", np.full((120, 160, 3), (120, 90, 70), np.uint8))
+    frames = sorted((root / "field").glob("*.png"))[:2]
+    status, text, err = calibrate([*frames, bare, small, "--crop", "soybean", "--out", out], capsys)
+    assert status == 2 and "small.png: wrong size" in err and "rejected " in text and "bare.png: no rows" in text
+    assert load_camera_file(out).size == (240, 320)          # written from the frames that show rows
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--fov", "45"], "expected V,H degrees"),
+    (["--dist", "1,2"], "expected k1,k2,p1,p2,k3"),
+    (["--fov", "45,200"], "fov_deg[1] (horizontal) must be in [5, 170]"),
+    (["--out", "camera.yaml"], "must end in .toml or .json"),
+])
+def test_calibrate_bad_arguments_exit_2(tmp_path, unseen_mount, args, message, capsys):
+    _, root, _ = unseen_mount
+    base = {"--out": str(tmp_path / "camera.toml")}
+    if "--out" in args:
+        base = {}
+    status, text, err = calibrate([root / "field", "--crop", "soybean", *args,
+                                   *[x for kv in base.items() for x in kv]], capsys)
+    assert status == 2 and message in err
