@@ -1,0 +1,7 @@
+"""``python -m rowlib.study.crbd``: the benchmark's command line."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

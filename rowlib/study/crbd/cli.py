@@ -1,0 +1,129 @@
+"""The command line ``python -m rowlib.study.crbd predict|score`` (see :mod:`rowlib.study.crbd`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .files import SIGMAS, CrbdError, _missing_lines, score_files
+from .predictors import predict_files
+
+# ---------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------
+
+
+def _warn(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+
+
+def _cmd_predict(args) -> int:
+    import time
+
+    t0 = time.perf_counter()
+    report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite)
+    dt = time.perf_counter() - t0
+    for msg in report.problems:
+        _warn(msg)
+    for path in report.removed:
+        print(f"deleted {path}", file=sys.stderr)
+    n_all = len(report.fits) + len(report.problems)
+    per_image = f" ({1000 * dt / len(report.fits):.1f} ms per image incl. I/O)" if report.fits else ""
+    print(f"wrote {len(report.fits)} of {n_all} results to {args.out_dir}{per_image}")
+    return 2 if report.problems else 0
+
+
+def _cmd_score(args) -> int:
+    report = score_files(args.pred_dir, args.gt_dir, allow_missing=args.allow_missing)
+    for msg in _missing_lines(report):
+        if args.allow_missing:
+            print(f"warning: {msg}", file=sys.stderr)
+        else:
+            _warn(msg)
+    for msg in report.problems:
+        _warn(msg)
+    if report.missing and not args.allow_missing:
+        _warn("predictions and ground truth must pair one to one: nothing scored "
+              "(--allow-missing scores the pairs that exist)")
+        return 2
+    scores = report.crda
+    numbers = sorted(scores[SIGMAS[0]])
+    if args.verbose:
+        print("image\t" + "\t".join(f"sigma={s:g}" for s in SIGMAS))
+        for n in numbers:
+            print(f"crop_row_{n:03d}\t" + "\t".join(f"{scores[s][n]:.4f}" for s in SIGMAS))
+    n_pairs = len(numbers) + len(report.problems)
+    left_out = len(report.missing_predictions) + len(report.missing_ground_truth)
+    note = [f"{len(report.problems)} rejected, see stderr"] if report.problems else []
+    note += [f"{left_out} files without a partner left out"] if left_out else []
+    print(f"images: {len(numbers)}" + (f" of {n_pairs + left_out} ({'; '.join(note)})" if note else ""))
+    if numbers:
+        for s in SIGMAS:
+            vals = np.array([scores[s][n] for n in numbers])
+            tag = " (the benchmark's)" if s == 0.1 else ""
+            print(f"sigma {s:g}{tag}: mean CRDA: {vals.mean():.4f}  median CRDA: {np.median(vals):.4f}")
+    return 2 if report.problems or not numbers else 0
+
+
+def main(argv=None) -> int:
+    """Command line: ``predict IMAGES_DIR OUT_DIR`` and ``score PRED_DIR GT_DIR``.
+
+    Every problem with an input file gets a line ``error: ...`` on stderr
+    naming the file and the reason; the other images go on.
+
+    Returns
+    -------
+    status : int
+        0 when all is well; 2 when some input was refused (a missing or
+        empty folder, an unusable image or file, predictions and ground
+        truth that do not pair one to one, an output folder holding other
+        files); 1 on an internal error (with its traceback on stderr).
+    """
+    parser = argparse.ArgumentParser(
+        prog="python -m rowlib.study.crbd", description=__doc__.split("\n\n")[0],
+        epilog="exit status: 0 all well, 2 some input refused (named on stderr), 1 internal error",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("predict", help="fit the rows of every image; write crop_row_NNN.txt files",
+                       description="Fit the rows of every CRBD image (320x240 colour) of IMAGES_DIR and write "
+                       "OUT_DIR/crop_row_NNN.txt in TMGEM's format (240 lines of three x coordinates). An image "
+                       "that cannot be used is named on stderr and gets no result (an earlier result of it is "
+                       "deleted); the others go on, and the exit status is then 2.")
+    p.add_argument("images_dir", help="folder of crop_row_NNN.JPG images")
+    p.add_argument("out_dir", help="folder for the results (created if missing); it may hold only results of "
+                   "these images, e.g. from an earlier run")
+    p.add_argument("--overwrite", action="store_true",
+                   help="accept an out_dir holding other files: after the run, delete the results "
+                   "(crop_row_NNN.txt/.tmg) of images not in images_dir; other files are left alone")
+    p.set_defaults(func=_cmd_predict)
+    s = sub.add_parser("score", help="print the mean and median CRDA of a folder of results",
+                       description="Score every crop_row_NNN.txt (or .tmg) of PRED_DIR against "
+                       "GT_DIR/crop_row_NNN.crp with CRBD's CRDA, at the benchmark's sigma = 0.1 and at 0.3. "
+                       "Predictions and ground truth must pair one to one. A file that cannot be used is named "
+                       "on stderr and left out; the exit status is then 2.")
+    s.add_argument("pred_dir", help="folder of crop_row_NNN.txt (or .tmg) results")
+    s.add_argument("gt_dir", help="folder of crop_row_NNN.crp ground truth")
+    s.add_argument("-v", "--verbose", action="store_true", help="also print each image's CRDA")
+    s.add_argument("--allow-missing", action="store_true",
+                   help="when some files have no partner, score the pairs that exist (the missing files are "
+                   "still listed on stderr, the exit status stays 0)")
+    s.set_defaults(func=_cmd_score)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (CrbdError, OSError) as exc:
+        _warn(str(exc))
+        return 2
+    except Exception:  # a bug, not a bad input: say so, with the traceback
+        import traceback
+
+        traceback.print_exc()
+        print("internal error (a bug in rowlib.study.crbd, not a problem with the input)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

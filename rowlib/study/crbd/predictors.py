@@ -1,0 +1,432 @@
+"""Predictors of CRBD's rows: the self-calibrating fit and the paper's methods (see :mod:`rowlib.study.crbd`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..._validate import check_fraction, check_int, check_rgb
+from ...segmentation import excess_green, segment_index
+from ...selfcal import RowFit, fit_rows
+from .files import (IMAGE_SIZE, _NAME_RE, CrbdError, crda, ground_truth_path, list_images, read_classification,
+                    read_ground_truth, read_image, read_rows, result_name, write_rows)
+
+
+def _package():
+    """The package :mod:`rowlib.study.crbd`, whose names the predictors look up when they run: it is the
+    public surface (where the benchmark is, the predictor of each method), and a caller who replaces one
+    of its names (a notebook, a test) replaces it for the command line too."""
+    from ... import study
+
+    return study.crbd
+
+
+# ---------------------------------------------------------------------------
+# The method on real images
+# ---------------------------------------------------------------------------
+
+
+def segment_crbd(rgb, *, window_fraction: float = 0.19, excess: float = 0.03, median_px: int = 0,
+                 canopy_cover: float = 0.35) -> np.ndarray:
+    """Vegetation mask of a real field image: excess green above its local mean.
+
+    A pixel is plant when its excess green ExG = 2g - r - b exceeds the mean
+    ExG of a horizontal window around it by ``excess``. Against a single
+    global threshold (Otsu's), the local one keeps faint seedlings on a sunny
+    soil when a patch of bright grass at the horizon would otherwise take the
+    threshold, and it drops uniform green (a meadow beyond the field) that
+    carries no row information. A median filter then removes isolated pixels
+    (the paper's filtering before the lines are analysed, section 2.3.4).
+
+    A closed canopy is the exception: where leaves cover most of the image,
+    the local mean is itself leaf, so the local threshold splits the leaves
+    into bright and dark halves and the rows are lost; what shows them is the
+    soil in the gaps between rows. So when Otsu's threshold of ExG calls more
+    than ``canopy_cover`` of the image vegetation, that global mask is used
+    instead (then the same median filter).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+        RGB image.
+    window_fraction : float
+        Width of the horizontal averaging window as a fraction of W (about
+        97 px on CRBD's 320 px: wider than a row, narrower than the field).
+    excess : float
+        Margin above the local mean, in ExG units (chromatic coordinates).
+    median_px : int
+        Aperture of the median filter (odd, or 0/1 for none).
+    canopy_cover : float
+        Share of the image, in (0, 1], above which Otsu's vegetation is taken
+        as a closed canopy and its global mask used; 1 never switches.
+
+    Returns
+    -------
+    mask : (H, W) bool ndarray
+
+    Notes
+    -----
+    The defaults were chosen on the twin's CRBD-like scenes, never on the
+    real photographs (:mod:`rowlib.study.tuning`, ``make tune``: on the
+    scenes of the calibrated twin the median filter is off; before the
+    tuning: 0.19, 0.03 and 3, chosen on CRBD's tuning split, and no
+    closed-canopy rule, ``canopy_cover=1``).
+
+    Examples
+    --------
+    >>> img = np.full((4, 40, 3), (120, 100, 80), np.uint8); img[:, 20] = (60, 160, 50)
+    >>> segment_crbd(img, median_px=0)[0].nonzero()[0].tolist()
+    [20]
+    """
+    check_rgb(rgb)
+    window_fraction = check_fraction(window_fraction, "window_fraction")
+    if window_fraction == 0:
+        raise ValueError(f"window_fraction must be in (0, 1], got {window_fraction=}")
+    excess = float(excess)
+    if not math.isfinite(excess):
+        raise ValueError(f"excess must be finite, got {excess=}")
+    if median_px not in (0, 1) and (median_px < 3 or median_px % 2 == 0):
+        raise ValueError(f"median_px must be 0, 1 or an odd integer >= 3, got {median_px=}")
+    canopy_cover = check_fraction(canopy_cover, "canopy_cover")
+    if canopy_cover == 0:
+        raise ValueError(f"canopy_cover must be in (0, 1], got {canopy_cover=}")
+    exg = excess_green(rgb)
+    mask = segment_index(exg) if canopy_cover < 1 else None
+    if mask is None or np.count_nonzero(mask) <= canopy_cover * mask.size:
+        win = max(3, int(round(window_fraction * rgb.shape[1])) | 1)
+        local = cv2.blur(exg, (win, 1), borderType=cv2.BORDER_REFLECT)
+        mask = (exg - local) > excess
+    if median_px >= 3:
+        mask = cv2.medianBlur(mask.astype(np.uint8), median_px).astype(bool)
+    return mask
+
+
+def fit_image(rgb, *, segment_kwargs=None, **fit_kwargs) -> tuple[RowFit, np.ndarray]:
+    """Segment a real image and fit its rows with :func:`rowlib.selfcal.fit_rows`.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+    segment_kwargs : dict, optional
+        Options of :func:`segment_crbd` (its defaults when omitted).
+    **fit_kwargs
+        Options of :func:`rowlib.selfcal.fit_rows`.
+
+    Returns
+    -------
+    fit : RowFit
+    mask : (H, W) bool ndarray
+        The vegetation mask that was fitted.
+    """
+    mask = segment_crbd(rgb, **(segment_kwargs or {}))
+    return fit_rows(mask, **fit_kwargs), mask
+
+
+def rows_from_fit(fit: RowFit, height_px: int = IMAGE_SIZE[0]) -> np.ndarray:
+    """The three central rows of a fit, in TMGEM's format.
+
+    Returns
+    -------
+    rows_x : (H, 3) float ndarray
+        x of rows -1, 0, 1 of the fit (left to right) for v = 0 .. H-1.
+    """
+    v = np.arange(height_px, dtype=float)
+    return np.stack([fit.row_x(v, i) for i in (-1, 0, 1)], axis=1)
+
+
+def predict_rows(rgb, *, segment_kwargs=None, **fit_kwargs) -> tuple[np.ndarray, RowFit]:
+    """Rows of a real image in TMGEM's format, and the fit they come from
+    (options as :func:`fit_image`).
+
+    Returns
+    -------
+    rows_x : (H, 3) float ndarray
+    fit : RowFit
+    """
+    fit, _ = fit_image(rgb, segment_kwargs=segment_kwargs, **fit_kwargs)
+    return rows_from_fit(fit, rgb.shape[0]), fit
+
+
+@dataclass(frozen=True)
+class PredictReport:
+    """What :func:`predict_files` did.
+
+    Parameters
+    ----------
+    fits : dict of int to RowFit
+        The fit of every image whose result was written, by image number.
+    problems : tuple of str
+        One message per image that got no result, naming the file and why.
+    removed : tuple of Path
+        Result files deleted: earlier results of the images that failed, and
+        with ``overwrite=True`` the results of images not in the input.
+    """
+
+    fits: dict
+    problems: tuple = ()
+    removed: tuple = ()
+
+
+def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None, **fit_kwargs) -> PredictReport:
+    """Predict every image of a folder; write ``out_dir/crop_row_NNN.txt``.
+
+    Each result is written atomically (temporary file, then ``os.replace``) as
+    soon as it is computed. An image that cannot be used (unreadable, not an
+    image, no colour, not CRBD's 320x240) gets no result and does not stop the
+    others; its earlier result in ``out_dir``, if any, is deleted, so that
+    no stale result of it is ever scored.
+
+    ``out_dir`` must hold nothing but results of the input's images (a
+    re-run into the same folder is fine): any other file would be scored
+    with this run's results. Unless ``overwrite`` is set such a folder is
+    refused before any work; with ``overwrite`` the results of other images
+    (``crop_row_NNN.txt`` / ``.tmg``) are deleted after the run, and other
+    files are left alone (they are never scored).
+
+    Parameters
+    ----------
+    images_dir : str or Path
+        Folder of ``crop_row_NNN.JPG`` images.
+    out_dir : str or Path
+        Output folder (created if missing).
+    overwrite : bool
+        Allow an ``out_dir`` that holds other files (see above).
+    progress : callable, optional
+        Called as ``progress(number, fit)`` after each image.
+    **fit_kwargs
+        Options of :func:`rowlib.selfcal.fit_rows`.
+
+    Returns
+    -------
+    report : PredictReport
+
+    Raises
+    ------
+    CrbdError
+        If ``images_dir`` is missing or holds no image, ``out_dir`` is not a
+        folder, or (without ``overwrite``) it holds other files.
+    """
+    images = list_images(images_dir)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CrbdError(f"out_dir must be a folder, got out_dir={str(out_dir)!r} (a file)")
+    ours = {result_name(n) for n in images}
+    others = sorted(p for p in out_dir.iterdir() if p.name not in ours) if out_dir.is_dir() else []
+    if others and not overwrite:
+        shown = ", ".join(p.name for p in others[:8]) + (", ..." if len(others) > 8 else "")
+        raise CrbdError(
+            f"out_dir={str(out_dir)!r} already holds {len(others)} files that are not results of the "
+            f"{len(images)} images of images_dir={str(images_dir)!r} ({shown}); they would be scored with this "
+            "run's results: choose an empty folder, or pass --overwrite (overwrite=True) to delete the other "
+            "results (crop_row_NNN.txt/.tmg) after the run"
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fits, problems, removed = {}, [], []
+    h, w = IMAGE_SIZE
+    for n, path in images.items():
+        out = out_dir / result_name(n)
+        try:
+            rgb = read_image(path)
+            if rgb.shape[:2] != IMAGE_SIZE:
+                raise CrbdError(f"image path={str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]} px; CRBD's images "
+                                f"and its result format are {w}x{h} (W x H)")
+        except CrbdError as exc:
+            msg = str(exc)
+            if out.is_file() or out.is_symlink():
+                out.unlink()
+                removed.append(out)
+                msg += f"; deleted its earlier result {str(out)!r}"
+            problems.append(msg)
+            continue
+        rows_x, fit = _package().predict_rows(rgb, **fit_kwargs)
+        write_rows(out, rows_x)
+        fits[n] = fit
+        if progress is not None:
+            progress(n, fit)
+    for p in others:
+        if overwrite and _NAME_RE.match(p.name) and p.suffix.lower() in (".txt", ".tmg") and not p.is_dir():
+            p.unlink()
+            removed.append(p)
+    return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+
+
+def predict_folder(images_dir, out_dir, *, overwrite: bool = False, progress=None, **fit_kwargs) -> dict[int, RowFit]:
+    """:func:`predict_files`, raising when some image got no result.
+
+    Returns
+    -------
+    fits : dict of int to RowFit
+
+    Raises
+    ------
+    CrbdError
+        As :func:`predict_files`, and (after the other images are done) if
+        some image could not be used; the message names each one.
+    """
+    report = predict_files(images_dir, out_dir, overwrite=overwrite, progress=progress, **fit_kwargs)
+    if report.problems:
+        raise CrbdError(
+            f"{len(report.problems)} of {len(report.problems) + len(report.fits)} images got no result "
+            f"({len(report.fits)} results written to {str(out_dir)!r}):\n  " + "\n  ".join(report.problems)
+        )
+    return report.fits
+
+
+def plant_fraction(rgb) -> float:
+    """Fraction of the image that excess green with Otsu's threshold calls
+    vegetation: a crop-independent proxy for the growth stage (seedlings
+    against canopy), used to group results when no crop labels are given."""
+    return float(segment_index(excess_green(rgb)).mean())
+
+
+def evaluate(crbd_dir=None, *, progress=None, segment_kwargs=None, repeats: int = 3, **fit_kwargs):
+    """Run the method on every image of a CRBD folder and score it.
+
+    Parameters
+    ----------
+    crbd_dir : str or Path, optional
+        Folder with ``Images/``, ``GT/`` and optionally ``TMGEM/`` and
+        ``classification.tsv`` (default :data:`DEFAULT_CRBD_DIR`).
+    progress : callable, optional
+        Called as ``progress(number)`` after each image.
+    segment_kwargs : dict, optional
+        Options of :func:`segment_crbd`.
+    repeats : int
+        Times each image is segmented and fitted (the same result each time):
+        ``time_ms`` is the fastest, as :mod:`timeit` advises, since on a shared
+        machine the slower runs measure the other work running meanwhile.
+    **fit_kwargs
+        Options of :func:`rowlib.selfcal.fit_rows`.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        One row per image, indexed by image number: ``crda``, ``crda_tmgem``
+        (NaN without TMGEM results), ``confidence``, ``curved`` (bool; NaN
+        when unclassified), ``plant_fraction``, ``time_ms`` (segmentation
+        plus fit, ``time.perf_counter``, the fastest of ``repeats`` runs; the
+        first image is fitted once untimed before, so that no image pays the
+        one-off set-up of a process, as a controller pays it once before its
+        first frame), and the fit's vanishing point ``vp_x_px``, ``vp_v_px``
+        and bottom-line spacing ``spacing_bottom_px``.
+    """
+    import time
+
+    import pandas as pd
+
+    repeats = check_int(repeats, "repeats", 1)
+    root = _package().resolve_crbd_dir(crbd_dir)
+    images = list_images(root / "Images")
+    cls_path = root / "classification.tsv"
+    cls = read_classification(cls_path) if cls_path.is_file() else {}
+    rows = []
+    if images:  # warm-up, untimed: the grids and templates cached per image size, the first calls' imports
+        fit_image(read_image(next(iter(images.values()))), segment_kwargs=segment_kwargs, **fit_kwargs)
+    for n, path in images.items():
+        rgb = read_image(path)
+        dt = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fit, _ = fit_image(rgb, segment_kwargs=segment_kwargs, **fit_kwargs)
+            dt = min(dt, time.perf_counter() - t0)
+        gt = read_ground_truth(ground_truth_path(root / "GT", n), height_px=rgb.shape[0])
+        tmg = root / "TMGEM" / f"crop_row_{n:03d}.tmg"
+        xv, vv = fit.vanishing_point
+        rows.append(
+            dict(
+                image=n,
+                crda=crda(rows_from_fit(fit, rgb.shape[0]), gt),
+                crda_tmgem=crda(read_rows(tmg, height_px=rgb.shape[0]), gt) if tmg.is_file() else np.nan,
+                confidence=fit.confidence,
+                curved=(cls[n] == 2) if n in cls else np.nan,
+                plant_fraction=plant_fraction(rgb),
+                time_ms=1000 * dt,
+                vp_x_px=xv,
+                vp_v_px=vv,
+                spacing_bottom_px=float(fit.spacing(rgb.shape[0] - 1)),
+            )
+        )
+        if progress is not None:
+            progress(n)
+    return pd.DataFrame(rows).set_index("image")
+
+
+def anomaly_confidences(crbd_dir=None, *, rotations_deg=(20, 30, 40), crossings_deg=(30, 60, 90), **fit_kwargs):
+    """Confidence on section 3.5's anomalous cases made from real images.
+
+    For every image: the original, the image rotated by each angle of
+    ``rotations_deg`` (alternately clockwise and counter-clockwise, so both
+    directions are covered) and the crossed sowing of each angle of
+    ``crossings_deg`` (:func:`crossed_sowing`).
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        Columns ``image``, ``case`` ('original', 'rotated', 'crossed'),
+        ``angle_deg`` and ``confidence``.
+    """
+    import pandas as pd
+
+    root = _package().resolve_crbd_dir(crbd_dir)
+    rows = []
+    for k, (n, path) in enumerate(list_images(root / "Images").items()):
+        rgb = read_image(path)
+        sign = 1 if k % 2 == 0 else -1
+        cases = [("original", 0.0, rgb)]
+        cases += [("rotated", sign * a, rotate_image(rgb, sign * a)) for a in rotations_deg]
+        cases += [("crossed", sign * a, crossed_sowing(rgb, sign * a)) for a in crossings_deg]
+        for case, angle, img in cases:
+            fit, _ = fit_image(img, **fit_kwargs)
+            rows.append(dict(image=n, case=case, angle_deg=float(angle), confidence=fit.confidence))
+    return pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------------------
+# Helpers for the notebook: the benchmark's histogram, section 3.5's anomalies
+# ---------------------------------------------------------------------------
+def rotate_image(rgb, angle_deg: float) -> np.ndarray:
+    """The image rotated by ``angle_deg`` (counter-clockwise) about its centre.
+
+    Section 3.5's first anomaly (rows at an angle to the travel direction).
+    The corners that the rotation brings in are filled by mirroring the image,
+    so that no black (non-plant) wedge gives the rows away.
+    """
+    check_rgb(rgb)
+    h, w = rgb.shape[:2]
+    m = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(angle_deg), 1.0)
+    return cv2.warpAffine(rgb, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+
+
+def crossed_sowing(rgb, angle_deg: float, *, weight: float = 0.5) -> np.ndarray:
+    """Section 3.5's crossed sowing: the image blended with a rotated copy.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+    angle_deg : float
+        Rotation of the second sowing (:func:`rotate_image`).
+    weight : float
+        Weight of the rotated copy in the blend of the soil, in [0, 1].
+
+    Returns
+    -------
+    crossed : (H, W, 3) uint8 ndarray
+        ``(1 - weight) * rgb + weight * rotated``, except that the plants of
+        both sowings (excess green above Otsu's threshold in either image)
+        keep their own colour, so that neither sowing fades out of the mask.
+    """
+    check_rgb(rgb)
+    weight = check_fraction(weight, "weight")
+    rot = rotate_image(rgb, angle_deg)
+    out = cv2.addWeighted(rgb, 1.0 - weight, rot, weight, 0.0)
+    green_a = segment_index(excess_green(rgb))
+    green_b = segment_index(excess_green(rot)) & ~green_a
+    out[green_a] = rgb[green_a]
+    out[green_b] = rot[green_b]
+    return out
+
+
