@@ -57,7 +57,8 @@ from .camera import Camera
 from .segmentation import excess_green, segment_index
 from .selfcal import fit_rows, row_mask
 
-__all__ = ["FrameMount", "MountFit", "fit_mount", "fit_frame", "frame_mask", "row_polylines", "TILT_RANGE_DEG", "HEIGHT_RANGE_M",
+__all__ = ["FrameMount", "MountFit", "fit_mount", "fit_frame", "frame_mask", "row_polylines", "rows_rotation",
+           "align_to_rows", "from_aligned", "TILT_RANGE_DEG", "HEIGHT_RANGE_M",
            "MIN_ROW_CONFIDENCE"]
 
 #: Tilts a fitted mount may have, degrees: outside, the rows give no usable geometry.
@@ -262,16 +263,21 @@ def _edge_points(mask, fit):
     return np.concatenate(out_u), np.concatenate([vv, vv]), np.concatenate([kk, kk]), np.concatenate(out_side)
 
 
-def _irls(x, y, k, side, *, scale=None):
+def _design(y, k, side):
+    """Columns of the straight-row model (see :func:`_irls`) on points (y, row k, side)."""
+    return np.stack([np.ones_like(y), y, k, k * y, side, side * y], axis=1)
+
+
+def _irls(x, y, k, side, *, scale=None, steps=_IRLS_STEPS):
     """Straight-row fit x = c0 + c1 y + k (d0 + d1 y) + side (e0 + e1 y), Huber-weighted.
 
     Returns parameters (6,), their covariance (6, 6), the robust residual scale
-    and the weights."""
-    A = np.stack([np.ones_like(y), y, k, k * y, side, side * y], axis=1)
+    (fixed to ``scale`` when given) and the weights."""
+    A = _design(y, k, side)
     wts = np.ones_like(x)
     p = np.zeros(6)
     s = 1.0
-    for _ in range(_IRLS_STEPS):
+    for _ in range(steps):
         sw = np.sqrt(wts)
         p, *_ = np.linalg.lstsq(A * sw[:, None], x * sw, rcond=None)
         r = x - A @ p
@@ -334,22 +340,25 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
     if not mask.any():
         return FrameMount(name, "no rows: no plant pixel (bare soil?)", confidence=0.0)
     fit = fit_rows(mask)
+    # Every check is made and the geometry computed where it can be, so that a
+    # caller who must have some camera (a benchmark) still gets the frame's
+    # numbers; the first failed check is the status.
+    no_rows = []
     if fit.confidence < MIN_ROW_CONFIDENCE:
-        return FrameMount(name, f"no rows: confidence {fit.confidence:.2f} < {MIN_ROW_CONFIDENCE} (bare soil, "
-                          "rotated or crossed rows?)", confidence=fit.confidence)
+        no_rows.append(f"no rows: confidence {fit.confidence:.2f} < {MIN_ROW_CONFIDENCE} (bare soil, rotated or "
+                       "crossed rows?)")
     lower = int(np.argmax(fit.spacing(np.arange(mask.shape[0])) >= LOWER_SPACING_FRACTION * fit.spacing(mask.shape[0] - 1)))
     plants = mask[lower:]
     share = float(np.count_nonzero(plants & row_mask(fit, band_ratio=0.25)[lower:])) / max(np.count_nonzero(plants), 1)
     if share < MIN_ROW_SHARE:
-        return FrameMount(name, f"no rows: only {share:.0%} of the plant pixels lie on the rows found (need "
-                          f"{MIN_ROW_SHARE:.0%}: a crossed or rotated pattern, or weeds everywhere?)",
-                          confidence=fit.confidence)
+        no_rows.append(f"no rows: only {share:.0%} of the plant pixels lie on the rows found (need "
+                       f"{MIN_ROW_SHARE:.0%}: a crossed or rotated pattern, or weeds everywhere?)")
     u, v, k, side = _edge_points(mask, fit)
     n_rows, n_lines = np.unique(k).size, np.unique(v).size
     if n_rows < MIN_ROWS or n_lines < MIN_LINES:
-        return FrameMount(name, f"no rows: edges of {n_rows} rows on {n_lines} lines (need {MIN_ROWS} rows on "
-                          f"{MIN_LINES} lines: a too short stretch of rows?)", n_rows=n_rows, n_lines=n_lines,
-                          confidence=fit.confidence)
+        return FrameMount(name, (no_rows + [f"no rows: edges of {n_rows} rows on {n_lines} lines (need {MIN_ROWS} "
+                                            f"rows on {MIN_LINES} lines: a too short stretch of rows?)"])[0],
+                          n_rows=n_rows, n_lines=n_lines, confidence=fit.confidence)
     pix = np.stack([u, v], axis=1).reshape(-1, 1, 2)
     xy = cv2.undistortPoints(pix, optics.K, optics.dist_coeffs).reshape(-1, 2)
     x, y = xy[:, 0], xy[:, 1]
@@ -357,26 +366,26 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
 
     def cost(roll_deg):
         xr, yr = _rotate(x, y, math.radians(roll_deg))
-        p, _, _, wts = _irls(xr, yr, k, side, scale=scale)
-        r = (xr - np.stack([np.ones_like(yr), yr, k, k * yr, side, side * yr], 1) @ p) / (_HUBER_K * scale)
+        p, _, _, _ = _irls(xr, yr, k, side, scale=scale, steps=3)
+        r = (xr - _design(yr, k, side) @ p) / (_HUBER_K * scale)
         return float(np.sum(np.where(np.abs(r) <= 1, 0.5 * r * r, np.abs(r) - 0.5)))
 
     roll = 0.0
     if n_rows >= MIN_ROWS_ROLL:
-        roll = minimize_scalar(cost, bounds=ROLL_RANGE_DEG, method="bounded", options={"xatol": 0.05}).x
-    if abs(roll) >= max(abs(b) for b in ROLL_RANGE_DEG) - 0.5:
-        return FrameMount(name, f"no rows: the rows lie at {roll:+.0f} deg or more to the image's lines of equal "
-                          "depth (a rotated pattern, or a camera rolled beyond "
-                          f"{max(abs(b) for b in ROLL_RANGE_DEG):g} deg?)", confidence=fit.confidence)
+        roll = float(minimize_scalar(cost, bounds=ROLL_RANGE_DEG, method="bounded", options={"xatol": 0.05}).x)
+    roll_limit = max(abs(b) for b in ROLL_RANGE_DEG)
+    if abs(roll) >= roll_limit - 0.5:
+        no_rows.append(f"no rows: the rows lie at {roll:+.0f} deg or more to the image's lines of equal depth (a "
+                       f"rotated pattern, or a camera rolled beyond {roll_limit:g} deg?)")
     xr, yr = _rotate(x, y, math.radians(roll))
     p, cov, s, wts = _irls(xr, yr, k, side)
     tilt, height, yaw = _geometry(p, row_spacing_m)
     residual_px = s * optics.fx
-    common = dict(roll_deg=float(roll), residual_px=float(residual_px), n_points=int(u.size), n_rows=int(n_rows),
+    common = dict(roll_deg=roll, residual_px=float(residual_px), n_points=int(u.size), n_rows=int(n_rows),
                   n_lines=int(n_lines), confidence=fit.confidence)
     if not math.isfinite(tilt):
-        return FrameMount(name, "impossible geometry: the rows spread upwards (no vanishing point above them)",
-                          **common)
+        return FrameMount(name, (no_rows + ["impossible geometry: the rows spread upwards (no vanishing point "
+                                            "above them)"])[0], **common)
     # standard errors by the delta method, numerical derivatives of the geometry in the parameters
     jac = np.zeros((2, 4))
     for i in range(4):
@@ -393,9 +402,9 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
     lo_t, hi_t = TILT_RANGE_DEG
     lo_h, hi_h = HEIGHT_RANGE_M
     if not (lo_t <= tilt <= hi_t and lo_h <= height <= hi_h):
-        return FrameMount(name, f"impossible geometry: tilt {tilt:.1f} deg, height {height:.2f} m (need tilt in "
-                          f"[{lo_t:g}, {hi_t:g}] deg, height in [{lo_h:g}, {hi_h:g}] m)", **common)
-    return FrameMount(name, "used", **common)
+        no_rows.append(f"impossible geometry: tilt {tilt:.1f} deg, height {height:.2f} m (need tilt in "
+                       f"[{lo_t:g}, {hi_t:g}] deg, height in [{lo_h:g}, {hi_h:g}] m)")
+    return FrameMount(name, (no_rows + ["used"])[0], **common)
 
 
 def _optics(frames, fov_deg, dist, size):
@@ -526,3 +535,78 @@ def row_polylines(frame: FrameMount, camera: Camera, *, n_points: int = 60):
             for k in range(frame.rows[0], frame.rows[1] + 1)]
     vp = to_pixels(np.array([x_vp]), np.array([y_vp]), False)[0]
     return rows, (float(vp[0]), float(vp[1]))
+
+
+def rows_rotation(frame: FrameMount) -> np.ndarray:
+    """The rotation that turns a camera to look along its frame's rows, level: no yaw, no roll.
+
+    Parameters
+    ----------
+    frame : FrameMount
+        A frame with a fitted mount (``tilt_deg``, ``yaw_deg``, ``roll_deg``).
+
+    Returns
+    -------
+    R : (3, 3) float ndarray
+        Camera coordinates to the turned camera's (x right, y down, z along
+        the optical axis), OpenCV's ``R`` of ``cv2.initUndistortRectifyMap``:
+        the rows' vanishing point lands on the turned camera's centre column.
+    """
+    if not math.isfinite(frame.tilt_deg):
+        raise ValueError(f"frame {frame.frame} has no fitted mount (status {frame.status!r})")
+    c, s = math.cos(math.radians(frame.roll_deg)), math.sin(math.radians(frame.roll_deg))
+    de_roll = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])   # as _rotate: the fit's de-rolled frame
+    tilt = math.radians(frame.tilt_deg)
+    up = np.array([0.0, -math.cos(tilt), -math.sin(tilt)])             # the ground's Z in the de-rolled frame
+    de_yaw, _ = cv2.Rodrigues(up * math.radians(frame.yaw_deg))
+    return de_yaw @ de_roll
+
+
+def align_to_rows(rgb, frame: FrameMount, camera: Camera):
+    """The frame as a camera of the same optics, turned to look along its rows, would see it (ideal lens).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray or (H, W) bool ndarray
+        The captured frame, or its plant mask.
+    frame : FrameMount
+        Its fitted mount.
+    camera : Camera
+        Its optics (field of view, lens, size) and mount.
+
+    Returns
+    -------
+    aligned : ndarray
+        The frame (or mask) undistorted and turned by :func:`rows_rotation`
+        (one ``cv2.remap``, bilinear; nearest for a mask); what no camera saw
+        is black (False).
+    R : (3, 3) float ndarray
+        The rotation; :func:`from_aligned` takes pixels back.
+    """
+    is_mask = isinstance(rgb, np.ndarray) and rgb.dtype == np.bool_
+    image = np.ascontiguousarray(check_mask(rgb, camera.size)).view(np.uint8) if is_mask else check_rgb(rgb)
+    R = rows_rotation(frame)
+    maps = cv2.initUndistortRectifyMap(camera.K, camera.dist_coeffs, R, camera.K, (camera.width, camera.height),
+                                       cv2.CV_32FC1)
+    out = cv2.remap(image, *maps, cv2.INTER_NEAREST if is_mask else cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    return (out.view(np.bool_) if is_mask else out), R
+
+
+def from_aligned(u, v, R, camera: Camera):
+    """Pixels (u, v) of an image of :func:`align_to_rows` back to the captured (distorted) frame.
+
+    Returns
+    -------
+    u, v : ndarray
+        NaN for pixels whose ray points behind the original camera.
+    """
+    u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+    rays = np.stack([(u.ravel() - camera.cx) / camera.fx, (v.ravel() - camera.cy) / camera.fy,
+                     np.ones(u.size)], axis=1) @ R       # R.T @ ray, row-wise: back to the original camera
+    front = rays[:, 2] > 1e-9
+    out = np.full((u.size, 2), np.nan)
+    if front.any():
+        uv, _ = cv2.projectPoints(rays[front].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), camera.K,
+                                  camera.dist_coeffs)
+        out[front] = uv.reshape(-1, 2)
+    return out[:, 0].reshape(u.shape), out[:, 1].reshape(u.shape)

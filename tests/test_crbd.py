@@ -611,3 +611,82 @@ def test_notebook_08_runs_without_the_benchmark_and_says_how_to_point_at_it(tmp_
     assert "Skipping every section of this notebook" in text and "ROWLIB_CRBD" in text
     assert sorted((repo / "results" / "08_real_images").iterdir()) == before
     assert [p.stat().st_mtime_ns for p in before] == stamps
+
+
+# --- the paper's methods on a camera calibrated from each photograph (rowlib.mount) -------------------------
+
+
+@pytest.fixture(scope="module")
+def yawed_photos():
+    """Three twin photographs of an unseen mount (1.0 m, 40 deg, ideal lens) whose rows run 2-6 deg off the
+    optical axis, as CRBD's do, with their ground truth in the benchmark's form."""
+    from rowlib import Camera, Crop
+    from rowlib.study.scenes import scene_ground_truth
+    from rowlib.twin import FieldTwin, TwinConfig
+
+    twin = FieldTwin(Camera(1.0, 40.0, (45.0, 60.0), (240, 320), (0.0,) * 5), Crop.soybean(),
+                     TwinConfig(plants="top", vp_noise_deg=6.0, distorted=False, seed=5))
+    out = []
+    for index in range(40):
+        frame = twin.render(0.08, index=index)
+        if abs(frame.params["yaw_deg"]) >= 2.0:
+            out.append((frame.rgb, scene_ground_truth(twin, 0.08, frame.params["yaw_deg"])))
+        if len(out) == 3:
+            return out
+    raise AssertionError("no yawed frame")
+
+
+@pytest.mark.parametrize("method", ["pattern", "single", "multiband"])
+def test_the_papers_methods_on_a_calibrated_photograph_find_its_yawed_rows(yawed_photos, method):
+    rgb, gt = yawed_photos[0]
+    pred = crbd.predict_with_method(rgb, method)
+    assert pred.mount.status == "used" and abs(pred.mount.yaw_deg) >= 1.5
+    assert pred.rows_x.shape == (240, 3) and np.all(np.diff(pred.rows_x[-1]) > 0)
+    assert crda(pred.rows_x, gt) >= 0.7
+    with pytest.raises(ValueError, match="lines is for the pattern method"):
+        crbd.predict_with_method(rgb, "single", lines=20)
+
+
+def test_predict_method_writes_rows_and_confidences_and_selfcal_removes_them(tmp_path, yawed_photos, capsys):
+    import cv2
+
+    images = tmp_path / "Images"
+    images.mkdir()
+    for n, (rgb, _) in enumerate(yawed_photos[:2], start=1):
+        cv2.imwrite(str(images / f"crop_row_{n:03d}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    out_dir = tmp_path / "out"
+    status, out, err = cli(capsys, "predict", images, out_dir, "--method", "pattern", "--lines", "20")
+    assert status == 0, err
+    lines = (out_dir / crbd.CONFIDENCE_NAME).read_text().splitlines()
+    assert [line.split("\t")[0] for line in lines] == ["crop_row_001.txt", "crop_row_002.txt"]
+    assert all(0.0 <= float(line.split("\t")[1]) <= 1.0 and line.split("\t")[2] == "used" for line in lines)
+    assert crbd.read_rows(out_dir / "crop_row_001.txt").shape == (240, 3)
+    status, out, err = cli(capsys, "predict", images, out_dir)             # the default method, same folder
+    assert status == 0, err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["crop_row_001.txt", "crop_row_002.txt"]
+    status, out, err = cli(capsys, "predict", images, out_dir, "--method", "single", "--lines", "20")
+    assert status == 2 and "--lines is for --method pattern" in err
+
+
+def test_method_summary_reads_notebook_06s_thresholds(tmp_path, yawed_photos):
+    import pandas as pd
+
+    root = tmp_path / "crbd"
+    (root / "Images").mkdir(parents=True)
+    (root / "GT").mkdir()
+    import cv2
+
+    for n, (rgb, gt) in enumerate(yawed_photos, start=1):
+        cv2.imwrite(str(root / "Images" / f"crop_row_{n:03d}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        crbd.write_ground_truth(root / "GT" / f"crop_row_{n:03d}.crp", gt)
+    per_image = crbd.compare_methods(root, variants=["Pattern, All Lines", "Hist (single)"])
+    assert list(per_image.method.unique()) == ["Pattern, All Lines", "Hist (single)"] and len(per_image) == 6
+    summary = crbd.method_summary(per_image)
+    table = pd.read_csv(crbd.REPO_ROOT / "results" / "tables" / "confidence_thresholds.csv")
+    expected = table[(table.algorithm == "Pattern") & (table.variant == "All Lines")].threshold.iloc[0]
+    assert summary.loc["Pattern, All Lines", "threshold"] == pytest.approx(expected)
+    row = summary.loc["Hist (single)"]
+    assert row.n_images == 3 and row.mean_crda == pytest.approx(per_image[per_image.method == "Hist (single)"].crda.mean())
+    assert row.oof_mean_crda == pytest.approx(row.mean_crda)   # folds 1, 2, 3 of one image each: their mean
+    with pytest.raises(ValueError, match="variants must be labels"):
+        crbd.compare_methods(root, variants=["pattern"])

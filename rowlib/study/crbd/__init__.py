@@ -8,11 +8,14 @@ files, implements CRDA exactly as the benchmark defines it, runs the
 self-calibrating pattern search of :mod:`rowlib.selfcal` on its images and
 offers a command line::
 
-    python -m rowlib.study.crbd predict IMAGES_DIR OUT_DIR [--overwrite]
+    python -m rowlib.study.crbd predict IMAGES_DIR OUT_DIR [--overwrite] [--method pattern|single|multiband]
+                                        [--lines all|20|10]
     python -m rowlib.study.crbd score PRED_DIR GT_DIR [-v] [--allow-missing]
 
-``score`` prints the mean and median CRDA at the benchmark's sigma = 0.1 and
-at 0.3 (which some published figures use). Neither command ever scores
+``predict`` runs the self-calibrating method by default; ``--method`` runs
+one of the paper's three on a camera calibrated from each photograph's own
+rows (:func:`predict_with_method`). ``score`` prints the mean and median CRDA
+at the benchmark's sigma = 0.1 and at 0.3 (which some published figures use). Neither command ever scores
 silently wrong: an image or file that cannot be used (unreadable, binary,
 grayscale, not 320x240, a non-finite number, a ground truth that looks cut),
 predictions and ground truth that do not pair one to one, or an output folder
@@ -54,8 +57,10 @@ from .files import (
 )
 from .predictors import (
     segment_crbd, predict_rows, fit_image, rows_from_fit, PredictReport, predict_files, predict_folder,
-    plant_fraction, evaluate, anomaly_confidences, rotate_image, crossed_sowing,
+    plant_fraction, evaluate, anomaly_confidences, rotate_image, crossed_sowing, METHODS, NOMINAL_CROP,
+    NOMINAL_FOV_DEG, MethodPrediction, predict_with_method, CONFIDENCE_NAME,
 )
+from .compare import METHOD_VARIANTS, compare_methods, method_summary
 from .cli import main
 
 __all__ = [
@@ -100,6 +105,15 @@ __all__ = [
     "cumulative_histogram",
     "rotate_image",
     "crossed_sowing",
+    "METHODS",
+    "NOMINAL_CROP",
+    "NOMINAL_FOV_DEG",
+    "MethodPrediction",
+    "predict_with_method",
+    "CONFIDENCE_NAME",
+    "METHOD_VARIANTS",
+    "compare_methods",
+    "method_summary",
     "main",
 ]
 

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from .files import SIGMAS, CrbdError, _missing_lines, score_files
-from .predictors import predict_files
+from .predictors import METHODS, predict_files
 
 # ---------------------------------------------------------------------------
 # Command line
@@ -23,7 +23,11 @@ def _cmd_predict(args) -> int:
     import time
 
     t0 = time.perf_counter()
-    report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite)
+    if args.lines is not None and args.method != "pattern":
+        _warn(f"--lines is for --method pattern, not --method {args.method}")
+        return 2
+    lines = None if args.lines in (None, "all") else int(args.lines)
+    report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite, method=args.method, lines=lines)
     dt = time.perf_counter() - t0
     for msg in report.problems:
         _warn(msg)
@@ -97,6 +101,11 @@ def main(argv=None) -> int:
     p.add_argument("--overwrite", action="store_true",
                    help="accept an out_dir holding other files: after the run, delete the results "
                    "(crop_row_NNN.txt/.tmg) of images not in images_dir; other files are left alone")
+    p.add_argument("--method", choices=METHODS, default="selfcal",
+                   help="selfcal: the self-calibrating template search (default); pattern, single, multiband: "
+                   "the paper's methods, on a camera calibrated from each photograph's own rows (rowlib.mount), "
+                   "also writing OUT_DIR/confidence.tsv")
+    p.add_argument("--lines", choices=("all", "20", "10"), help="image lines of --method pattern (default all)")
     p.set_defaults(func=_cmd_predict)
     s = sub.add_parser("score", help="print the mean and median CRDA of a folder of results",
                        description="Score every crop_row_NNN.txt (or .tmg) of PRED_DIR against "

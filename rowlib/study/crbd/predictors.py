@@ -9,9 +9,17 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..._validate import check_fraction, check_int, check_rgb
+from ... import mount
+from ..._io import atomic_write
+from ..._validate import check_choice, check_fraction, check_int, check_rgb
+from ...camera import Camera
+from ...crop import Crop
+from ...measurement import Measurement
+from ...multiband import MultiBandHistogram
+from ...pattern import PatternMatcher
 from ...segmentation import excess_green, segment_index
 from ...selfcal import RowFit, fit_rows
+from ...single_histogram import SingleHistogram
 from .files import (IMAGE_SIZE, _NAME_RE, CrbdError, crda, ground_truth_path, list_images, read_classification,
                     read_ground_truth, read_image, read_rows, result_name, write_rows)
 
@@ -151,6 +159,119 @@ def predict_rows(rgb, *, segment_kwargs=None, **fit_kwargs) -> tuple[np.ndarray,
     return rows_from_fit(fit, rgb.shape[0]), fit
 
 
+#: Methods of :func:`predict_files`: the self-calibrating fit of :mod:`rowlib.selfcal` (the default), and
+#: the paper's three methods on a camera calibrated from each photograph's own rows (:mod:`rowlib.mount`).
+METHODS = ("selfcal", "pattern", "single", "multiband")
+#: The crop the paper's methods assume on CRBD. Its row spacing in metres is unknown, but CRDA scores
+#: pixels, and the calibrated height scales with the spacing: the paper's maize serves (chosen before any
+#: photograph was scored; its plant volume sets the width of the pattern method's templates).
+NOMINAL_CROP = Crop.maize()
+#: Field of view assumed for CRBD's camera (unknown; a compact camera's wide end is about the paper's):
+#: the paper's, with an ideal lens.
+NOMINAL_FOV_DEG = (45.0, 60.0)
+_ALGORITHMS = {"pattern": PatternMatcher, "single": SingleHistogram, "multiband": MultiBandHistogram}
+
+
+@dataclass(frozen=True)
+class MethodPrediction:
+    """What :func:`predict_with_method` found on one photograph.
+
+    Attributes
+    ----------
+    rows_x : (H, 3) float ndarray
+        The three central straight rows of the best template (TMGEM's format).
+    measurement : Measurement
+        The method's offset (metres, of :data:`NOMINAL_CROP`) and Eq. (2)
+        confidence; the confidence is 0 when the calibration found no rows
+        (the method then ran on a camera no row vouched for).
+    mount : rowlib.mount.FrameMount
+        The photograph's calibration (its status says whether it was refused).
+    camera : Camera
+        The camera the method ran on (looking along the rows, ideal lens).
+    """
+
+    rows_x: np.ndarray
+    measurement: Measurement
+    mount: object
+    camera: Camera
+
+    @property
+    def confidence(self) -> float:
+        """The measurement's confidence."""
+        return self.measurement.confidence
+
+
+def _template_rows(camera: Camera, crop: Crop, offset_m: float, R, height_px: int) -> np.ndarray:
+    """The sowing lines ``X = offset + (k + 1/2) s`` of the aligned camera, back in the photograph, as
+    the x of the three central rows on every image line (the row nearest the centre of the bottom line
+    and its neighbours)."""
+    v = np.arange(height_px, dtype=float)
+    # ground distances from below the bottom line to near the horizon, evenly in the image
+    y_m = camera.height_m / np.tan(np.radians(np.linspace(89.0, 0.3, 400)))
+    s = crop.row_spacing_m
+    xs = []
+    for k in range(-8, 8):
+        u, vv = camera.ground_to_image(np.full(y_m.size, offset_m + (k + 0.5) * s), y_m, distorted=False)
+        if R is not None:
+            u, vv = mount.from_aligned(u, vv, R, camera)
+        ok = np.isfinite(u) & np.isfinite(vv)
+        order = np.argsort(vv[ok])
+        xs.append(np.interp(v, vv[ok][order], u[ok][order]))
+    xs = np.array(xs)
+    k0 = int(np.clip(np.argmin(np.abs(xs[:, -1] - (camera.width - 1) / 2)), 1, len(xs) - 2))
+    return xs[k0 - 1:k0 + 2].T
+
+
+def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop = NOMINAL_CROP,
+                        segment_kwargs=None) -> MethodPrediction:
+    """One of the paper's methods on a photograph, with the camera calibrated from its own rows.
+
+    The photograph is segmented by :func:`segment_crbd` (the real-image
+    segmentation, chosen on the twin's scenes, as the self-calibrating method
+    uses; the paper's Lab ellipse is tuned to the twin's tints), its mount
+    fitted by :func:`rowlib.mount.fit_frame`, the mask turned to look along
+    the rows (:func:`rowlib.mount.align_to_rows`: the paper's templates have
+    no yaw or roll), and the method run on it; the best template's straight
+    rows are taken back into the photograph. When the calibration refuses
+    the photograph but still gives a possible geometry, that geometry is
+    used; otherwise the paper's camera, ideal lens. Either way the
+    confidence is 0.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8 ndarray
+    method : {"pattern", "single", "multiband"}
+    lines : int, optional
+        Image lines of the pattern method (None: all, the default).
+    crop : Crop
+        The crop assumed (:data:`NOMINAL_CROP`).
+    segment_kwargs : dict, optional
+        Options of :func:`segment_crbd`.
+
+    Returns
+    -------
+    MethodPrediction
+    """
+    check_choice(method, "method", tuple(_ALGORITHMS))
+    if lines is not None and method != "pattern":
+        raise ValueError(f"lines is for the pattern method, got lines={lines!r} with method={method!r}")
+    rgb = check_rgb(rgb)
+    mask = segment_crbd(rgb, **(segment_kwargs or {}))
+    optics = Camera(1.0, 45.0, NOMINAL_FOV_DEG, rgb.shape[:2])
+    frame = mount.fit_frame(mask, optics, crop.row_spacing_m)
+    (t_lo, t_hi), (h_lo, h_hi) = mount.TILT_RANGE_DEG, mount.HEIGHT_RANGE_M
+    if frame.lines and t_lo <= frame.tilt_deg <= t_hi and h_lo <= frame.height_m <= h_hi:
+        camera = Camera(frame.height_m, frame.tilt_deg, NOMINAL_FOV_DEG, rgb.shape[:2])
+        mask, R = mount.align_to_rows(mask, frame, camera)
+    else:
+        camera, R = Camera.paper(distorted=False).resized(rgb.shape[:2]), None
+    options = {"lines": lines} if method == "pattern" else {}
+    m = _ALGORITHMS[method](camera, crop, **options).measure(mask)
+    if frame.status != "used":
+        m = Measurement(m.offset_m, 0.0)
+    return MethodPrediction(_template_rows(camera, crop, m.offset_m, R, rgb.shape[0]), m, frame, camera)
+
+
 @dataclass(frozen=True)
 class PredictReport:
     """What :func:`predict_files` did.
@@ -171,7 +292,12 @@ class PredictReport:
     removed: tuple = ()
 
 
-def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None, **fit_kwargs) -> PredictReport:
+#: The file of the paper's methods' confidences beside their results: ``crop_row_NNN.txt<TAB>confidence<TAB>mount``.
+CONFIDENCE_NAME = "confidence.tsv"
+
+
+def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None, method: str = "selfcal",
+                  lines=None, **fit_kwargs) -> PredictReport:
     """Predict every image of a folder; write ``out_dir/crop_row_NNN.txt``.
 
     Each result is written atomically (temporary file, then ``os.replace``) as
@@ -197,12 +323,22 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         Allow an ``out_dir`` that holds other files (see above).
     progress : callable, optional
         Called as ``progress(number, fit)`` after each image.
+    method : {"selfcal", "pattern", "single", "multiband"}
+        :data:`METHODS`: the self-calibrating fit (the default), or one of the
+        paper's methods on a camera calibrated from each photograph
+        (:func:`predict_with_method`); these also write
+        ``out_dir/confidence.tsv`` (:data:`CONFIDENCE_NAME`: each result's
+        name, the method's confidence and the calibration's status), which a
+        self-calibrating run into the same folder deletes.
+    lines : int, optional
+        Image lines of the pattern method (None: all).
     **fit_kwargs
-        Options of :func:`rowlib.selfcal.fit_rows`.
+        Options of :func:`rowlib.selfcal.fit_rows` (method ``"selfcal"`` only).
 
     Returns
     -------
     report : PredictReport
+        With ``method != "selfcal"``, ``fits`` holds :class:`MethodPrediction`.
 
     Raises
     ------
@@ -210,11 +346,17 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         If ``images_dir`` is missing or holds no image, ``out_dir`` is not a
         folder, or (without ``overwrite``) it holds other files.
     """
+    check_choice(method, "method", METHODS)
+    if method != "selfcal" and fit_kwargs:
+        raise ValueError(f"options of fit_rows ({', '.join(sorted(fit_kwargs))}) are for method='selfcal', "
+                         f"got method={method!r}")
+    if lines is not None and method != "pattern":
+        raise ValueError(f"lines is for the pattern method, got lines={lines!r} with method={method!r}")
     images = list_images(images_dir)
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise CrbdError(f"out_dir must be a folder, got out_dir={str(out_dir)!r} (a file)")
-    ours = {result_name(n) for n in images}
+    ours = {result_name(n) for n in images} | {CONFIDENCE_NAME}
     others = sorted(p for p in out_dir.iterdir() if p.name not in ours) if out_dir.is_dir() else []
     if others and not overwrite:
         shown = ", ".join(p.name for p in others[:8]) + (", ..." if len(others) > 8 else "")
@@ -242,11 +384,22 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
                 msg += f"; deleted its earlier result {str(out)!r}"
             problems.append(msg)
             continue
-        rows_x, fit = _package().predict_rows(rgb, **fit_kwargs)
+        if method == "selfcal":
+            rows_x, fit = _package().predict_rows(rgb, **fit_kwargs)
+        else:
+            fit = _package().predict_with_method(rgb, method, lines=lines)
+            rows_x = fit.rows_x
         write_rows(out, rows_x)
         fits[n] = fit
         if progress is not None:
             progress(n, fit)
+    conf_path = out_dir / CONFIDENCE_NAME
+    if method != "selfcal":
+        text = "".join(f"{result_name(n)}\t{f.confidence:.6f}\t{f.mount.status}\n" for n, f in fits.items())
+        atomic_write(conf_path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    elif conf_path.is_file():
+        conf_path.unlink()
+        removed.append(conf_path)
     for p in others:
         if overwrite and _NAME_RE.match(p.name) and p.suffix.lower() in (".txt", ".tmg") and not p.is_dir():
             p.unlink()

@@ -1,0 +1,145 @@
+"""The paper's methods beside the self-calibrating one on CRBD: one table for notebook 08.
+
+Every method runs on each photograph alone: the paper's three on a camera
+calibrated from the photograph's own rows (:func:`predict_with_method`), the
+self-calibrating search of :mod:`rowlib.selfcal` as it is. No parameter of any
+of them, nor any acceptance threshold, is chosen on CRBD: the thresholds are
+notebook 06's, chosen on the twin (``results/tables/confidence_thresholds.csv``),
+and the self-calibrating method's is the one chosen on the twin's CRBD-like
+scenes (``results/tables/tuning_confidence.csv``). So a photograph's result
+does not depend on any other, and the out-of-fold scores of the 7-fold split
+of :mod:`rowlib.study.tuning` (image n in fold ``n % 7``) are the split's own;
+the table gives them per fold (mean over the folds and their spread) to show
+how much the mean moves with the images.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..results import TABLES_DIR
+from .files import crda, ground_truth_path, list_images, read_ground_truth, read_image
+from .predictors import _package
+
+__all__ = ["METHOD_VARIANTS", "K_FOLDS", "compare_methods", "method_summary"]
+
+#: The methods compared: label -> (method of :func:`predict_files`, lines, the notebook-06 row of its
+#: threshold as (algorithm, variant) of confidence_thresholds.csv; None for the self-calibrating method).
+#: The histogram methods' thresholds are those of frames without lens distortion: the methods run on
+#: the photograph undistorted and turned along the rows, with an ideal lens assumed.
+METHOD_VARIANTS = {
+    "self-calibrating pattern": ("selfcal", None, None),
+    "Pattern, All Lines": ("pattern", None, ("Pattern", "All Lines")),
+    "Pattern, 20 Lines": ("pattern", 20, ("Pattern", "20 Lines")),
+    "Pattern, 10 Lines": ("pattern", 10, ("Pattern", "10 Lines")),
+    "Hist (single)": ("single", None, ("Hist", "No Dist.")),
+    "Hists (multiband)": ("multiband", None, ("Hists", "No Dist.")),
+}
+#: Folds of the out-of-fold split, as :func:`rowlib.study.tuning.fold_of` (image n in fold n % K).
+K_FOLDS = 7
+
+
+def compare_methods(crbd_dir=None, *, variants=None, progress=None):
+    """Every method of :data:`METHOD_VARIANTS` on every photograph of a CRBD folder.
+
+    Parameters
+    ----------
+    crbd_dir : str or Path, optional
+        As :func:`rowlib.study.crbd.resolve_crbd_dir`.
+    variants : sequence of str, optional
+        Labels of :data:`METHOD_VARIANTS` to run (all by default).
+    progress : callable, optional
+        Called as ``progress(label, number)`` after each photograph.
+
+    Returns
+    -------
+    per_image : pandas.DataFrame
+        One row per (method, image): ``method`` (label), ``image``, ``fold``,
+        ``crda`` (sigma = 0.1), ``confidence`` and ``mount`` (the
+        calibration's status; empty for the self-calibrating method).
+    """
+    import pandas as pd
+
+    crbd = _package()
+    labels = list(METHOD_VARIANTS) if variants is None else list(variants)
+    unknown = [v for v in labels if v not in METHOD_VARIANTS]
+    if unknown:
+        raise ValueError(f"variants must be labels of METHOD_VARIANTS ({', '.join(METHOD_VARIANTS)}), got {unknown}")
+    root = crbd.resolve_crbd_dir(crbd_dir)
+    images = list_images(root / "Images")
+    rows = []
+    for n, path in images.items():
+        rgb = read_image(path)
+        gt = read_ground_truth(ground_truth_path(root / "GT", n), height_px=rgb.shape[0])
+        for label in labels:
+            method, lines, _ = METHOD_VARIANTS[label]
+            if method == "selfcal":
+                rows_x, fit = crbd.predict_rows(rgb)
+                confidence, status = fit.confidence, ""
+            else:
+                pred = crbd.predict_with_method(rgb, method, lines=lines)
+                rows_x, confidence, status = pred.rows_x, pred.confidence, pred.mount.status
+            rows.append(dict(method=label, image=n, fold=n % K_FOLDS, crda=crda(rows_x, gt),
+                             confidence=float(confidence), mount=status))
+            if progress is not None:
+                progress(label, n)
+    return pd.DataFrame(rows)
+
+
+def _thresholds(tables_dir):
+    """Acceptance threshold of each label: notebook 06's table, and the tuning's for the self-calibrating method."""
+    import pandas as pd
+
+    nb06 = pd.read_csv(tables_dir / "confidence_thresholds.csv").set_index(["algorithm", "variant"])["threshold"]
+    tuning = pd.read_csv(tables_dir / "tuning_confidence.csv")
+    pick = tuning[(tuning.data == "real (56)") & (tuning.chosen_on == "search scenes") & (tuning.fail_crda == 0.5)]
+    out = {}
+    for label, (_, _, key) in METHOD_VARIANTS.items():
+        out[label] = float(pick.threshold.iloc[0]) if key is None else float(nb06[key])
+    return out
+
+
+def method_summary(per_image, *, tables_dir=None):
+    """The table of notebook 08: each method on the tuning split and out of fold.
+
+    Parameters
+    ----------
+    per_image : pandas.DataFrame
+        From :func:`compare_methods`.
+    tables_dir : Path, optional
+        Where ``confidence_thresholds.csv`` (notebook 06) and
+        ``tuning_confidence.csv`` (``make tune``) are; ``results/tables``.
+
+    Returns
+    -------
+    summary : pandas.DataFrame
+        One row per method: ``threshold`` (its notebook-06 threshold; for the
+        self-calibrating method the one chosen on the twin's scenes),
+        ``mean_crda``, ``median_crda``, ``accepted_share`` (confidence >=
+        threshold), ``crda_accepted`` (mean CRDA of those), ``spearman_rho``
+        (confidence against CRDA), ``calibrated_share`` (photographs whose
+        calibration found rows), and out of fold ``oof_mean_crda`` (mean over
+        the K_FOLDS folds of each held-out fold's mean; nothing is chosen on
+        the other folds, see the module docstring), ``oof_fold_sd`` (the
+        spread of the fold means) and ``oof_spearman_rho`` (mean over folds).
+    """
+    import pandas as pd
+    from scipy.stats import spearmanr
+
+    thresholds = _thresholds(TABLES_DIR if tables_dir is None else tables_dir)
+    rows = []
+    for label, g in per_image.groupby("method", sort=False):
+        t = thresholds[label]
+        accepted = g.confidence >= t
+        folds = [f for _, f in g.groupby("fold")]
+        fold_rho = [spearmanr(f.confidence, f.crda)[0] for f in folds if f.confidence.nunique() > 1]
+        rows.append(dict(
+            method=label, threshold=t, n_images=len(g), mean_crda=g.crda.mean(), median_crda=g.crda.median(),
+            accepted_share=accepted.mean(), crda_accepted=g.crda[accepted].mean() if accepted.any() else np.nan,
+            spearman_rho=spearmanr(g.confidence, g.crda)[0],
+            calibrated_share=(g.mount == "used").mean() if (g.mount != "").any() else np.nan,
+            oof_mean_crda=float(np.mean([f.crda.mean() for f in folds])),
+            oof_fold_sd=float(np.std([f.crda.mean() for f in folds], ddof=1)),
+            oof_spearman_rho=float(np.mean(fold_rho)) if fold_rho else np.nan,
+        ))
+    return pd.DataFrame(rows).set_index("method")
