@@ -30,7 +30,8 @@ Per frame (our own; the paper assumes a known mount):
    half-width, by iteratively reweighted least squares (Huber weights): the
    fit's vanishing point replaces the search's, which the curvature terms
    and the plant bands pull (on an independent twin a 35 deg mount read
-   40 deg from the search's vanishing point alone). A roll of the camera
+   40 deg from the search's vanishing point alone); the edges are then read
+   again in windows around the fitted rows, and fitted once more. A roll of the camera
    turns the lines of equal depth; it is fitted as a rotation of the points
    about the principal point (the best of a bounded 1-D search) and reported,
    while the tilt and height come from the de-rolled points.
@@ -237,8 +238,38 @@ def _edge_points(mask, fit):
     k_lo = int(np.floor(np.min((0.5 * d - c) / d))) - 1
     k_hi = int(np.ceil(np.max((w - 1.5 * d - c) / d))) + 1
     ks = np.arange(k_lo, k_hi + 1, dtype=float)
-    centre = c[:, None] + ks[None, :] * d[:, None]                       # (L, K)
-    half = 0.5 * d[:, None]
+    return _window_edges(mask, lines, c[:, None] + ks[None, :] * d[:, None], 0.5 * d[:, None], ks)
+
+
+def _refit_edges(mask, p, roll_deg, rows, optics, lines):
+    """The edges read again in windows around the rows of a straight-row fit ``p`` (de-rolled normalised
+    coordinates), taken back into the captured image: a search that placed a row a little off no longer
+    decides where its edges are read."""
+    c0, c1, d0, d1 = p[:4]
+    ks = np.arange(rows[0] - 1, rows[1] + 2, dtype=float)
+    # de-rolled y from above the top image line (below the vanishing point) to below the bottom one
+    y_top = max(-d0 / d1 + 1e-3, (0.0 - optics.cy) / optics.fy - 0.2)
+    yr = np.linspace(y_top, (optics.height - optics.cy) / optics.fy + 0.2, 200)
+    centre = np.empty((lines.size, ks.size))
+    for j, k in enumerate(ks):
+        x, y = _rotate(c0 + c1 * yr + k * (d0 + d1 * yr), yr, -math.radians(roll_deg))
+        pts = np.stack([x, y, np.ones_like(x)], axis=1).reshape(-1, 1, 3)
+        uv, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), optics.K, optics.dist_coeffs)
+        uv = uv.reshape(-1, 2)
+        order = np.argsort(uv[:, 1])
+        centre[:, j] = np.interp(lines, uv[order, 1], uv[order, 0], left=np.nan, right=np.nan)
+    half = 0.25 * np.abs(np.gradient(centre, axis=1))          # half of the local spacing, from the neighbours
+    centre, half, ks = centre[:, 1:-1], half[:, 1:-1], ks[1:-1]
+    ok = np.isfinite(centre).all(axis=1) & np.isfinite(half).all(axis=1) & (half >= MIN_SPACING_PX / 4).all(axis=1)
+    return _window_edges(mask, lines[ok], centre[ok], half[ok], ks)
+
+
+def _window_edges(mask, lines, centre, half, ks):
+    """Edges of the plant pixels in the windows ``centre +- half`` (L, K) of image lines ``lines`` (L,),
+    rows ``ks`` (K,): (u, v, k, side) of the windows inside the image with three plant pixels or more."""
+    w = mask.shape[1]
+    if lines.size == 0:
+        return (np.empty(0),) * 4
     inside = (centre - half >= 0) & (centre + half <= w)
     # Prefix sums along each line, offset per line so that one searchsorted serves all lines.
     # (cv2.integral sums over lines too: differenced over lines, the prefix sums along each line)
@@ -347,9 +378,11 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
     if fit.confidence < MIN_ROW_CONFIDENCE:
         no_rows.append(f"no rows: confidence {fit.confidence:.2f} < {MIN_ROW_CONFIDENCE} (bare soil, rotated or "
                        "crossed rows?)")
-    lower = int(np.argmax(fit.spacing(np.arange(mask.shape[0])) >= LOWER_SPACING_FRACTION * fit.spacing(mask.shape[0] - 1)))
+    spacing = fit.spacing(np.arange(mask.shape[0]))
+    lower = int(np.argmax(spacing >= LOWER_SPACING_FRACTION * spacing[-1]))
     plants = mask[lower:]
-    share = float(np.count_nonzero(plants & row_mask(fit, band_ratio=0.25)[lower:])) / max(np.count_nonzero(plants), 1)
+    on_rows = np.count_nonzero(plants & row_mask(fit, band_ratio=0.25)[lower:])
+    share = float(on_rows) / max(np.count_nonzero(plants), 1)
     if share < MIN_ROW_SHARE:
         no_rows.append(f"no rows: only {share:.0%} of the plant pixels lie on the rows found (need "
                        f"{MIN_ROW_SHARE:.0%}: a crossed or rotated pattern, or weeds everywhere?)")
@@ -379,6 +412,15 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
                        f"rotated pattern, or a camera rolled beyond {roll_limit:g} deg?)")
     xr, yr = _rotate(x, y, math.radians(roll))
     p, cov, s, wts = _irls(xr, yr, k, side)
+    if p[3] > 0:  # read the edges again around the fitted rows, and fit once more
+        u2, v2, k2, side2 = _refit_edges(mask, p, roll, (int(k.min()), int(k.max())), optics,
+                                         np.unique(v).astype(np.intp))
+        if np.unique(k2).size >= MIN_ROWS:
+            u, v, k, side = u2, v2, k2, side2
+            pix = np.stack([u, v], axis=1).reshape(-1, 1, 2)
+            xy = cv2.undistortPoints(pix, optics.K, optics.dist_coeffs).reshape(-1, 2)
+            xr, yr = _rotate(xy[:, 0], xy[:, 1], math.radians(roll))
+            p, cov, s, wts = _irls(xr, yr, k, side)
     tilt, height, yaw = _geometry(p, row_spacing_m)
     residual_px = s * optics.fx
     common = dict(roll_deg=roll, residual_px=float(residual_px), n_points=int(u.size), n_rows=int(n_rows),
@@ -526,7 +568,7 @@ def row_polylines(frame: FrameMount, camera: Camera, *, n_points: int = 60):
         uv, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), camera.K, dist)
         return uv.reshape(-1, 2)
 
-    # de-rolled y of the top and bottom image lines (at the image centre), the top one no higher than the vanishing point
+    # de-rolled y of the top and bottom image lines (image centre), the top one below the vanishing point
     h = camera.height
     y_top = max((0.0 - camera.cy) / camera.fy, y_vp + 1e-3)
     y_bottom = (h - 1.0 - camera.cy) / camera.fy

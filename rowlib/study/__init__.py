@@ -8,7 +8,9 @@ top-level modules) never imports this package. Modules:
 - :mod:`~rowlib.study.paper`: the paper's Tables 1-9, transcribed, only ever compared against;
 - :mod:`~rowlib.study.check`: the reduced reproduction compared with the paper, cell by cell;
 - :mod:`~rowlib.study.timing`: time and FLOP per frame (section 3.4, Table 9);
-- :mod:`~rowlib.study.crbd`: the Crop Row Benchmark Dataset (loader, ground truth, CRDA);
+- :mod:`~rowlib.study.crbd`: the Crop Row Benchmark Dataset, a package: ``files`` (loader, ground truth,
+  CRDA), ``predictors`` (the self-calibrating fit, the paper's methods on a calibrated camera), ``compare``
+  (the methods side by side), ``cli`` (``python -m rowlib.study.crbd``);
 - :mod:`~rowlib.study.results`, :mod:`~rowlib.study.plotting`, :mod:`~rowlib.study.explore`:
   where the notebooks write, what they draw, the threshold explorer.
 

@@ -22,6 +22,14 @@ predictions and ground truth that do not pair one to one, or an output folder
 that holds other results is named on stderr, and the exit status is 2 (0 when
 all is well, 1 on an internal error).
 
+The package, by concern: :mod:`.files` (the benchmark's files and CRDA),
+:mod:`.predictors` (the segmentation, the self-calibrating fit, the paper's
+methods on a camera calibrated from each photograph, ``predict_files``,
+``evaluate``), :mod:`.compare` (every method side by side, notebook 08's
+table), :mod:`.cli` (the command line); this module says where the benchmark
+is and re-exports every public name, so ``from rowlib.study import crbd`` is
+all a caller needs.
+
 The project never bundles CRBD: every function takes the folder as an argument;
 without one, :func:`resolve_crbd_dir` reads the environment variable
 ``ROWLIB_CRBD``, else :data:`DEFAULT_CRBD_DIR` (``../shared/crbd-train`` next to
