@@ -52,7 +52,7 @@ results/README.md: $(EXECUTED) rowlib/study/report.py $(wildcard results/*/*.csv
 # per-notebook papermill parameters (the threshold explorer needs a live front end)
 PARAMS_01_segmentation := -p interactive False
 
-results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py rowlib/*/*.py)
+results/notebooks/%.ipynb: notebooks/%.ipynb $(STAMP) $(wildcard rowlib/*.py rowlib/*/*.py rowlib/*/*/*.py)
 	@mkdir -p results/notebooks
 	$(RUNLOG) $@ -- $(PAPERMILL) $(PARAMS_$*) $< $@.tmp.ipynb && mv $@.tmp.ipynb $@
 

@@ -94,6 +94,8 @@ DESCRIPTIONS = [
     ("tables/tuning_moved.csv", "make tune", "each parameter the search moved: CRDA with it and without it"),
     ("tables/tuning_confidence.csv", "make tune", "confidence against CRDA: rank correlation, rejection thresholds"),
     ("tables/tuning_summary.csv", "make tune", "the tuning's headline numbers: scenes, CRBD out of fold, time"),
+    ("tables/crbd_methods.csv", "08_real_images",
+     "CRBD: the paper's methods (camera calibrated from each photograph) beside the self-calibrating one"),
     ("tables/table09_timing_auto.csv", "07_timing",
      "the pattern variants' timings with the automatic tint, reference and fast path"),
     # tables/ -- make whatif: notebook 09 at the check's size (per_offset 12, step 0.02 m, every case)
@@ -167,6 +169,10 @@ DESCRIPTIONS = [
     ("08_real_images/fig3_anomaly_examples.png", "08_real_images", "rotated and crossed CRBD photographs"),
     ("08_real_images/fig3_anomaly_confidence.png", "08_real_images", "the confidence of the anomalous cases"),
     ("08_real_images/fig4_row_profiles.png", "08_real_images", "folded cross-row profiles, real and twin"),
+    ("08_real_images/methods_per_image.csv", "08_real_images",
+     "CRBD: CRDA and confidence of every method on every photograph, the paper's on a calibrated camera"),
+    ("08_real_images/fig5_pattern_worst.png", "08_real_images",
+     "CRBD: the paper's pattern method's worst photographs, calibrated camera"),
 ]
 
 #: Folders whose tables are smaller runs of those of another: folder -> (writer, folder of the full tables).
