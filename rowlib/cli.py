@@ -712,7 +712,7 @@ def _measure(args) -> int:
         if args.debug:
             traceback.print_exc()
         else:
-            _err(f"rowlib {args.command}: (run with --debug for the traceback)")
+            _err("rowlib measure: (run with --debug for the traceback)")
         return 1
     _close(csv_out, overlay, bar)
     if not args.quiet:
