@@ -1,9 +1,12 @@
-"""The command line: ``rowlib measure`` on a user's own photos, videos, cameras and ROS bags.
+"""The command line: ``rowlib measure`` and ``rowlib calibrate`` on a user's own photos, videos, cameras and ROS bags.
 
-Not a part of the paper: it runs :class:`~rowlib.Guidance` (paper Fig. 8) on
-every frame of the inputs (see :mod:`rowlib.sources`) and writes one CSV row
-per measured frame, ``source, frame, time_s, offset_m, confidence,
-accepted``; optionally an overlay of the matched rows on each frame.
+Not a part of the paper: ``rowlib measure`` runs :class:`~rowlib.Guidance`
+(paper Fig. 8) on every frame of the inputs (see :mod:`rowlib.sources`) and
+writes one CSV row per measured frame, ``source, frame, time_s, offset_m,
+confidence, accepted``; optionally an overlay of the matched rows on each
+frame. ``rowlib calibrate`` measures the camera's height and tilt from the
+rows of a few frames (:func:`rowlib.mount.fit_mount`) and writes the camera
+file that ``rowlib measure --camera`` reads.
 ``rowlib measure --help`` documents every option; :func:`main` is the entry
 point of the ``rowlib`` console script and of ``python -m rowlib``.
 
