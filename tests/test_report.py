@@ -145,3 +145,21 @@ def test_run_command_line_passes_the_exit_status(tmp_path):
                         sys.executable, "-c", "raise SystemExit(5)"], cwd=REPO_ROOT, capture_output=True, text=True)
     assert r.returncode == 5, r.stderr
     assert list(csv.DictReader(log.open()))[0]["target"] == "demo"
+
+
+def test_the_twins_verdict_counts_each_presets_cells_by_role(tmp_path):
+    (tmp_path / "tables").mkdir()
+    rows = [dict(table="1", crop="maize", algorithm="Hist", variant="No Dist.", condition=c, metric="r2", role=r,
+                 paper=0.9, paper_preset=0.9, paper_ok=po, field_preset=0.5, field_ok=fo)
+            for c, r, po, fo in [("weed_5", "calibration", True, False), ("weed_60", "calibration", False, False),
+                                 ("weed_20", "held_out", True, True), ("weed_40", "held_out", True, False)]]
+    rows.append(dict(table="claim", crop="", algorithm="single_beats_multiple_bands", variant="", condition="",
+                     metric="", role="claim", paper=None, paper_preset=None, paper_ok=True, field_preset=None,
+                     field_ok=False))
+    pd.DataFrame(rows).to_csv(tmp_path / "tables" / "twin_presets.csv", index=False)
+    text = report.twins_verdict(tmp_path)
+    paper_line, field_line = text.strip().splitlines()
+    assert "held-out cells 2 of 2 (100 %)" in paper_line and "calibration cells 1 of 2 (50 %)" in paper_line
+    assert "claims 1 of 1" in paper_line
+    assert "held-out cells 1 of 2 (50 %)" in field_line and "calibration cells 0 of 2" in field_line
+    assert "claims 0 of 1" in field_line

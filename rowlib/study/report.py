@@ -344,6 +344,30 @@ def standing(results_dir) -> str:
     return "\n".join(out) + "\n"
 
 
+def twins_verdict(results_dir) -> str:
+    """The two twins in two lines, from ``tables/twin_presets.csv`` (``make check``) and the search's state."""
+    from .identify import identification_state     # identify builds on the check, as this module
+
+    path = Path(results_dir) / "tables" / "twin_presets.csv"
+    state = identification_state(table=Path(results_dir) / "tables" / "paper_twin_search.csv",
+                                 folder=Path(results_dir) / "identify", presets_table=path)
+    if state["presets"] is None:
+        return f"The paper's own twin: {state['text']}.\n"
+    table = state["presets"]
+    lines = []
+    for preset, name in (("paper", "the paper's twin (paper preset)"), ("field", "the field twin (field preset)")):
+        column = f"{preset}_ok"
+        if column not in table.columns:
+            continue
+        ok = table[column].astype(str).str.lower() == "true"
+        held, cal = table["role"] == "held_out", table["role"] == "calibration"
+        claims = table["role"] == "claim"
+        lines.append(f"- On {name}: held-out cells {_pct(int((ok & held).sum()), int(held.sum()))} within tolerance, "
+                     f"calibration cells {_pct(int((ok & cal).sum()), int(cal.sum()))}, claims "
+                     f"{int((ok & claims).sum())} of {int(claims.sum())} (`tables/twin_presets.csv`, make check).")
+    return "\n".join(lines) + "\n"
+
+
 def render_readme(results_dir=RESULTS_DIR) -> str:
     """The text of results/README.md for the results in ``results_dir``."""
     return "\n".join([
@@ -361,6 +385,7 @@ def render_readme(results_dir=RESULTS_DIR) -> str:
         file_map(results_dir),
         "## Where the reproduction stands",
         "",
+        twins_verdict(results_dir),
         standing(results_dir),
     ]).rstrip("\n") + "\n"
 
