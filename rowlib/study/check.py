@@ -56,7 +56,7 @@ from .metrics import summarize
 from .paper import load_paper_tables
 from .._validate import check_choice
 from ..twin.field import PRESETS, paper_preset_values
-from .results import RESULTS_DIR, TABLES_DIR, atomic_write, save_table
+from .results import RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table, save_table
 from .variants import ORDER
 
 __all__ = ["TABLE_SPECS", "paper_sweeps", "preset_options", "presets_table", "cell_roles", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
@@ -263,13 +263,7 @@ _DEVIATION_KEY = ["table", "algorithm", "variant", "condition", "metric"]
 def load_deviations(path=DEVIATIONS) -> pd.DataFrame:
     """The listed deviations: ``table, algorithm, variant, condition, metric, cause`` (a claim is a row with
     ``table = "claim"`` and its name in ``algorithm``); every row must give a cause, and no key may repeat."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no deviations list at path={str(path)!r}")
-    table = pd.read_csv(path, dtype=str, keep_default_na=False)
-    missing = sorted(set(_DEVIATION_KEY + ["cause"]) - set(table.columns))
-    if missing:
-        raise ValueError(f"{path}: missing columns {missing}")
+    table = read_text_table(path, _DEVIATION_KEY + ["cause"], "deviations list")
     empty = table[table["cause"].str.strip() == ""]
     if len(empty):
         raise ValueError(f"{path}: rows {list(empty.index + 2)} give no cause")

@@ -48,7 +48,7 @@ from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_va
 from .check import tolerance
 from .metrics import summarize
 from .paper import load_paper_tables
-from .results import REPO_ROOT, RESULTS_DIR, TABLES_DIR, atomic_write
+from .results import REPO_ROOT, RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table
 from .sweeps import Sweep, offsets_for, run_sweep_groups
 from .variants import VARIANTS
 from .whatif import Case, case_options
@@ -87,13 +87,7 @@ def split_rule(paper: pd.DataFrame | None = None) -> pd.DataFrame:
 
 def load_split(path=SPLIT) -> pd.DataFrame:
     """The committed split: one row per counted cell with its ``role`` (``calibration`` or ``held_out``)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no split at path={str(path)!r}")
-    split = pd.read_csv(path, dtype=str, keep_default_na=False)
-    missing = sorted(set(_CELL + ["role"]) - set(split.columns))
-    if missing:
-        raise ValueError(f"{path}: missing columns {missing}")
+    split = read_text_table(path, _CELL + ["role"], "split")
     bad = sorted(set(split["role"]) - set(ROLES))
     if bad:
         raise ValueError(f"{path}: unknown roles {bad}; the roles are {list(ROLES)}")

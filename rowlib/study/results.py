@@ -12,7 +12,8 @@ from pathlib import Path
 
 from .._io import atomic_write
 
-__all__ = ["REPO_ROOT", "RESULTS_DIR", "TABLES_DIR", "FIGURES_DIR", "save_table", "save_figure", "atomic_write"]
+__all__ = ["REPO_ROOT", "RESULTS_DIR", "TABLES_DIR", "FIGURES_DIR", "save_table", "save_figure", "atomic_write",
+           "read_text_table"]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 RESULTS_DIR = REPO_ROOT / "results"
@@ -37,3 +38,20 @@ def save_figure(fig, name: str, *, folder=None, dpi=110) -> Path:
     return atomic_write(folder / f"{name}.png",
                         lambda p: fig.savefig(p, format="png", dpi=dpi, bbox_inches="tight",
                                               metadata={"Software": None}))
+
+
+def read_text_table(path, columns, what: str):
+    """A committed CSV of ``data/`` read as text (no cell coerced), refused unless it exists and has ``columns``.
+
+    ``what`` names it in the messages (``"deviations list"``, ``"split"``).
+    """
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no {what} at path={str(path)!r}")
+    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    missing = sorted(set(columns) - set(table.columns))
+    if missing:
+        raise ValueError(f"{path}: missing columns {missing}")
+    return table
