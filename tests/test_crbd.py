@@ -710,3 +710,34 @@ def test_method_summary_reads_notebook_06s_thresholds(tmp_path, yawed_photos):
     assert row.oof_mean_crda == pytest.approx(row.mean_crda)   # folds 1, 2, 3 of one image each: their mean
     with pytest.raises(ValueError, match="variants must be labels"):
         crbd.compare_methods(root, variants=["pattern"])
+
+
+def test_predict_with_method_plant_size_auto_reads_its_own_volume(yawed_photos):
+    # the photographs are soybean and the method assumes maize: the volume read from the frame is not
+    # maize's, so the auto template scores the photograph otherwise than the nominal one
+    rgb, gt = yawed_photos[0]
+    nominal = crbd.predict_with_method(rgb, "pattern", lines=20)
+    auto = crbd.predict_with_method(rgb, "pattern", lines=20, plant_size="auto")
+    assert auto.mount.status == "used" and crda(auto.rows_x, gt) >= 0.7
+    assert auto.confidence != nominal.confidence
+    with pytest.raises(ValueError, match="plant_size is for the pattern method"):
+        crbd.predict_with_method(rgb, "single", plant_size="auto")
+    with pytest.raises(ValueError, match="plant_size"):
+        crbd.predict_with_method(rgb, "pattern", plant_size="large")
+
+
+def test_predict_plant_size_option(tmp_path, yawed_photos, capsys):
+    import cv2
+
+    images = tmp_path / "Images"
+    images.mkdir()
+    cv2.imwrite(str(images / "crop_row_001.png"), cv2.cvtColor(yawed_photos[0][0], cv2.COLOR_RGB2BGR))
+    confidences = {}
+    for size in ("nominal", "auto"):
+        out_dir = tmp_path / size
+        status, out, err = cli(capsys, "predict", images, out_dir, "--method", "pattern", "--plant-size", size)
+        assert status == 0, err
+        confidences[size] = (out_dir / crbd.CONFIDENCE_NAME).read_text().split("\t")[1]
+    assert confidences["nominal"] != confidences["auto"]
+    status, out, err = cli(capsys, "predict", images, tmp_path / "x", "--method", "single", "--plant-size", "auto")
+    assert status == 2 and "--plant-size is for --method pattern" in err and not (tmp_path / "x").exists()

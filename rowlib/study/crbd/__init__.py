@@ -9,7 +9,7 @@ self-calibrating pattern search of :mod:`rowlib.selfcal` on its images and
 offers a command line::
 
     python -m rowlib.study.crbd predict IMAGES_DIR OUT_DIR [--overwrite] [--method pattern|single|multiband]
-                                        [--lines all|20|10]
+                                        [--lines all|20|10] [--plant-size nominal|auto]
     python -m rowlib.study.crbd score PRED_DIR GT_DIR [-v] [--allow-missing]
 
 ``predict`` runs the self-calibrating method by default; ``--method`` runs

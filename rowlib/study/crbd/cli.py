@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from ...pattern import PLANT_SIZES
 from .files import SIGMAS, CrbdError, _missing_lines, score_files
 from .predictors import METHODS, predict_files
 
@@ -26,8 +27,12 @@ def _cmd_predict(args) -> int:
     if args.lines is not None and args.method != "pattern":
         _warn(f"--lines is for --method pattern, not --method {args.method}")
         return 2
+    if args.plant_size is not None and args.method != "pattern":
+        _warn(f"--plant-size is for --method pattern, not --method {args.method}")
+        return 2
     lines = None if args.lines in (None, "all") else int(args.lines)
-    report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite, method=args.method, lines=lines)
+    report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite, method=args.method, lines=lines,
+                           plant_size=args.plant_size or "nominal")
     dt = time.perf_counter() - t0
     for msg in report.problems:
         _warn(msg)
@@ -107,6 +112,8 @@ def main(argv=None) -> int:
                    "the paper's methods, on a camera calibrated from each photograph's own rows (rowlib.mount), "
                    "also writing OUT_DIR/confidence.tsv")
     p.add_argument("--lines", choices=("all", "20", "10"), help="image lines of --method pattern (default all)")
+    p.add_argument("--plant-size", choices=PLANT_SIZES, help="plant volume of --method pattern's templates: the "
+                   "crop's (nominal, the default) or estimated from each photograph (auto)")
     p.set_defaults(func=_cmd_predict)
     s = sub.add_parser("score", help="print the mean and median CRDA of a folder of results",
                        description="Score every crop_row_NNN.txt (or .tmg) of PRED_DIR against "

@@ -17,7 +17,7 @@ from ...camera import Camera
 from ...crop import Crop
 from ...measurement import Measurement
 from ...multiband import MultiBandHistogram
-from ...pattern import PatternMatcher
+from ...pattern import PLANT_SIZES, PatternMatcher
 from ...segmentation import excess_green, segment_index
 from ...selfcal import RowFit, fit_rows
 from ...single_histogram import SingleHistogram
@@ -224,7 +224,7 @@ def _template_rows(camera: Camera, crop: Crop, offset_m: float, R, height_px: in
 
 
 def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop = NOMINAL_CROP,
-                        segment_kwargs=None) -> MethodPrediction:
+                        segment_kwargs=None, plant_size: str = "nominal") -> MethodPrediction:
     """One of the paper's methods on a photograph, with the camera calibrated from its own rows.
 
     The photograph is segmented by :func:`segment_crbd` (the real-image
@@ -248,6 +248,10 @@ def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop 
         The crop assumed (:data:`NOMINAL_CROP`).
     segment_kwargs : dict, optional
         Options of :func:`segment_crbd`.
+    plant_size : {"nominal", "auto"}
+        The pattern method's plant volume (:class:`~rowlib.pattern.PatternMatcher`):
+        the crop's, or estimated from the photograph alone (each photograph is
+        its own sequence of one frame).
 
     Returns
     -------
@@ -256,6 +260,7 @@ def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop 
     check_choice(method, "method", tuple(_ALGORITHMS))
     if lines is not None and method != "pattern":
         raise ValueError(f"lines is for the pattern method, got lines={lines!r} with method={method!r}")
+    _check_plant_size(plant_size, method)
     rgb = check_rgb(rgb)
     mask = segment_crbd(rgb, **(segment_kwargs or {}))
     optics = Camera(1.0, 45.0, NOMINAL_FOV_DEG, rgb.shape[:2])
@@ -266,11 +271,18 @@ def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop 
         mask, R = mount.align_to_rows(mask, frame, camera)
     else:
         camera, R = Camera.paper(distorted=False).resized(rgb.shape[:2]), None
-    options = {"lines": lines} if method == "pattern" else {}
+    options = {"lines": lines, "plant_size": plant_size} if method == "pattern" else {}
     m = _ALGORITHMS[method](camera, crop, **options).measure(mask)
     if frame.status != "used":
         m = Measurement(m.offset_m, 0.0)
     return MethodPrediction(_template_rows(camera, crop, m.offset_m, R, rgb.shape[0]), m, frame, camera)
+
+
+def _check_plant_size(plant_size, method: str) -> None:
+    """``plant_size`` is one of :data:`rowlib.pattern.PLANT_SIZES`, and other than nominal only for the pattern method."""
+    check_choice(plant_size, "plant_size", PLANT_SIZES)
+    if plant_size != "nominal" and method != "pattern":
+        raise ValueError(f"plant_size is for the pattern method, got plant_size={plant_size!r} with method={method!r}")
 
 
 @dataclass(frozen=True)
@@ -298,7 +310,7 @@ CONFIDENCE_NAME = "confidence.tsv"
 
 
 def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None, method: str = "selfcal",
-                  lines=None, **fit_kwargs) -> PredictReport:
+                  lines=None, plant_size: str = "nominal", **fit_kwargs) -> PredictReport:
     """Predict every image of a folder; write ``out_dir/crop_row_NNN.txt``.
 
     Each result is written atomically (temporary file, then ``os.replace``) as
@@ -334,6 +346,8 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         self-calibrating run into the same folder deletes.
     lines : int, optional
         Image lines of the pattern method (None: all).
+    plant_size : {"nominal", "auto"}
+        The pattern method's plant volume (:func:`predict_with_method`).
     **fit_kwargs
         Options of :func:`rowlib.selfcal.fit_rows` (method ``"selfcal"`` only).
 
@@ -354,6 +368,7 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
                          f"got method={method!r}")
     if lines is not None and method != "pattern":
         raise ValueError(f"lines is for the pattern method, got lines={lines!r} with method={method!r}")
+    _check_plant_size(plant_size, method)
     images = list_images(images_dir)
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -389,7 +404,7 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         if method == "selfcal":
             rows_x, fit = _package().predict_rows(rgb, **fit_kwargs)
         else:
-            fit = _package().predict_with_method(rgb, method, lines=lines)
+            fit = _package().predict_with_method(rgb, method, lines=lines, plant_size=plant_size)
             rows_x = fit.rows_x
         write_rows(out, rows_x)
         fits[n] = fit
