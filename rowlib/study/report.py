@@ -76,6 +76,8 @@ DESCRIPTIONS = [
     ("tables/beyond_wrong_plant_size.csv", "05_accuracy", "beyond the paper: templates built for a wrong plant size"),
     ("tables/beyond_plant_size_auto.csv", "05_accuracy",
      "beyond the paper: nominal, true-size and plant_size=\"auto\" templates on plants 0.6-1.4 times the crop's"),
+    ("tables/default_plant_size.csv", "python -m rowlib.study.default_plant_size",
+     "issue 29's rule for Guidance's default plant size: nominal against auto on twin sweeps, the samples, CRBD, and the cost"),
     ("tables/beyond_yaw_sensitivity.csv", "05_accuracy",
      "beyond the paper: how each method's estimate follows the rows' yaw"),
     ("tables/table05_confidence_maize_weeds.csv", "06_confidence", "Table 5: maize, varying weeds, mean confidence"),
