@@ -194,6 +194,7 @@ NOT_COMMITTED = [
     "notebooks/08_real_images.ipynb",
     "08_real_images/fig1_overlays.png",
     "08_real_images/fig3_anomaly_examples.png",
+    "08_real_images/fig5_pattern_worst.png",
 ]
 
 #: Entries always listed, present or not: path -> (writer, what it holds). Folders end with "/".
