@@ -21,22 +21,47 @@ The timing targets are reported, never asserted, on the wall-clock time; a
 target's line says when that time is well over the processor time (the machine
 was busy). The machine is shared and noisy: run it twice, and compare ratios.
 
-    python bench/bench.py            # full run (about a minute)
+Then the default path as a user meets it, ``Guidance(camera, crop).measure``
+(pattern method, 20 lines, automatic tint) and the same with a fixed tint, at
+240x320 on three streams: a twin drive video of maize and one of soybean
+(``FieldTwin(...).drive``, consecutive frames of one field) and a folder of
+unrelated photographs (the CRBD images of ``--photos``, resized to 320x240 in
+memory; where there is no such folder, twin stills of random unrelated fields,
+crops, weeds, light and offsets). Each stream and tint is timed against the
+reference in alternating passes, as above, and checked exact frame by frame;
+``auto_over_fixed`` is the automatic tint's time over the fixed tint's. With
+``--baseline DIR`` (another checkout's repo root, e.g. ``git worktree add
+/tmp/base main``) the default path of that checkout and of this one are timed
+on the same frames in alternating child processes, and ``baseline_over_this``
+is their ratio (more than 1: this checkout is faster).
+
+    python bench/bench.py            # full run (about two minutes)
     python bench/bench.py --smoke    # CI: a few frames, to check that it runs and is exact
+    python bench/bench.py --size 240x320 --baseline /tmp/base   # this checkout against another
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import cv2
+import numpy as np
 import pandas as pd
 
-from rowlib.guidance import ENGINES, resolve_engine
+from rowlib import Camera, Crop
+from rowlib.guidance import ENGINES, Guidance, resolve_engine
+from rowlib.study.crbd import CrbdError, resolve_crbd_dir
 from rowlib.study.results import atomic_write
-from rowlib.study.timing import TINTS, bench_table, exactness_table, machine_description
+from rowlib.study.timing import TINTS, bench_table, compare_per_frame, exact_on, machine_description
+from rowlib.study.timing import exactness_table
+from rowlib.twin import FieldTwin
 
 #: Targets (time per frame, median over passes): (size, tint, algorithm, variant) -> (max fast us, min speedup or None).
 TARGETS = {
@@ -47,6 +72,38 @@ TARGETS = {
 }
 #: A target's line says the machine was busy when its wall-clock time exceeds the processor time by this share.
 WAIT_NOTE = 0.25
+#: The default path's goal on every stream, automatic tint (issue 29: toward 60 us at 240x320).
+STREAM_TARGET_US = 60.0
+#: The streams' frame size (H, W).
+STREAM_SIZE = (240, 320)
+
+# The default path timed in a child process (``--baseline``): only the public API that every checkout
+# has (Camera, Crop, Guidance), on frames written by the parent; prints one JSON object.
+_CHILD = r"""
+import json, sys, time
+import numpy as np
+from rowlib import Camera, Crop
+from rowlib.guidance import Guidance
+data = np.load(sys.argv[1])
+spec = json.loads(open(sys.argv[2]).read())
+camera = Camera.paper().resized(tuple(spec["size"]))
+out = {}
+for name, crop_name, tint in spec["streams"]:
+    frames = list(data[name])
+    crop = getattr(Crop, crop_name)()
+    for mode in ("auto", "fixed"):
+        g = Guidance(camera, crop, target_ab=None if mode == "auto" else tuple(tint))
+        for f in frames[:spec["warmup"]]:
+            g.measure(f)
+        passes = []
+        for _ in range(spec["repeats"]):
+            t0 = time.perf_counter()
+            for f in frames:
+                g.measure(f)
+            passes.append((time.perf_counter() - t0) / len(frames))
+        out[name + "/" + mode] = passes
+print(json.dumps(out))
+"""
 
 
 def _size(text):
@@ -72,7 +129,17 @@ def main(argv=None) -> int:
     parser.add_argument("--engine", default="auto", choices=fast_engines,
                         help="the fast path's engine (default: auto, numba where it is installed)")
     parser.add_argument("--csv", default=None, help="also write the table to this CSV file")
+    parser.add_argument("--photos", default=None,
+                        help="folder of the unrelated photographs (default: the CRBD images of "
+                             "rowlib.study.crbd.resolve_crbd_dir; twin stills where there are none)")
+    parser.add_argument("--video-frames", type=int, default=60, help="frames of each twin drive video (default 60)")
+    parser.add_argument("--baseline", default=None,
+                        help="repo root of another checkout: time its default path against this one's")
+    parser.add_argument("--baseline-rounds", type=int, default=6,
+                        help="alternating child processes per checkout with --baseline (default 6)")
     args = parser.parse_args(argv)
+    if args.baseline is not None and not (Path(args.baseline) / "rowlib" / "guidance.py").is_file():
+        parser.error(f"--baseline must be a repo root holding rowlib/guidance.py, got {args.baseline!r}")
     try:
         sizes = [_size(part) for part in args.size.split(",")]
     except argparse.ArgumentTypeError as err:
@@ -97,10 +164,17 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     parts = []
     for h, w in sizes:
+        if args.baseline is not None:
+            break                       # --baseline: the default path's comparison only
         table = bench_table(size=(h, w), tints=tints, n_frames=n_frames, warmup=warmup, repeats=repeats,
                             engine=args.engine)
         table.insert(0, "size", f"{h}x{w}")
         parts.append(table)
+    streams = stream_frames(n_video=3 if args.smoke else args.video_frames, photos=args.photos,
+                            n_photos=3 if args.smoke else None)
+    if args.baseline is not None:
+        return compare_baseline(streams, args.baseline, rounds=1 if args.smoke else args.baseline_rounds,
+                                warmup=warmup, repeats=max(repeats // 4, 1))
     table = pd.concat(parts, ignore_index=True)
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(table.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
@@ -120,6 +194,15 @@ def main(argv=None) -> int:
                     "program ran, run again on a quiet machine") if waited > WAIT_NOTE else ""
             print(f"target {size} {tint} tint {algo} {variant}: {goal}: {'met' if ok else 'MISSED'} "
                   f"({row.fast_us:.0f} us, {row.speedup:.1f}x; processor time {row.fast_cpu_us:.0f} us{busy})")
+    default = default_path_table(streams, warmup=warmup, repeats=max(repeats // 2, 1), engine=args.engine)
+    print("the default path, Guidance(camera, crop).measure at 240x320 (20 lines), on three streams:")
+    with pd.option_context("display.width", 250, "display.max_columns", 30):
+        print(default.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    if not args.smoke:
+        for row in default[default.tint == "auto"].itertuples():
+            print(f"target {row.stream} auto tint: <= {STREAM_TARGET_US:.0f} us: "
+                  f"{'met' if row.fast_us <= STREAM_TARGET_US else 'MISSED'} ({row.fast_us:.0f} us, "
+                  f"processor time {row.fast_cpu_us:.0f} us)")
     if args.csv:
         atomic_write(args.csv, lambda p: table.to_csv(p, index=False))
     checks = []
@@ -132,10 +215,116 @@ def main(argv=None) -> int:
         variants=("exact", "size"), exact=("exact", "sum"), frames=("frames", "first"), tints=("tints", "max"))
     print("every engine against the reference, frame by frame (exact: variants exact on every frame):")
     print(summary.reset_index().to_string(index=False))
-    if not (table.exact.all() and check.exact.all()):
+    if not (table.exact.all() and check.exact.all() and default.exact.all()):
         print("ERROR: a fast engine differs from the reference on some frame", file=sys.stderr)
         print(check[~check.exact].to_string(index=False), file=sys.stderr)
         return 1
+    return 0
+
+
+def stream_frames(*, n_video: int, photos=None, n_photos=None, seed: int = 0) -> list:
+    """The default path's streams at :data:`STREAM_SIZE`: ``[(name, crop name, frames, fixed tint)]``.
+
+    Two twin drive videos (maize and soybean, ``n_video`` consecutive frames at
+    30 frames per second, the rows swaying by a few centimetres) and the
+    unrelated photographs: the images of ``photos`` (else CRBD's, where it is
+    found) resized to 320x240, or, without any, twin stills of random unrelated
+    settings. The fixed tint of a stream is its twin's crop tint (the maize
+    twin's for the photographs: one tint a user picked once).
+    """
+    h, w = STREAM_SIZE
+    camera = Camera.paper().resized(STREAM_SIZE)
+    out = []
+    tints = {}
+    for crop_name in ("maize", "soybean"):
+        twin = FieldTwin(camera, getattr(Crop, crop_name)(), seed=seed)
+        drive = twin.drive(lambda t: 0.04 * np.sin(1.3 * t), 1.5, 30.0, n_video / 30.0)
+        tints[crop_name] = tuple(float(v) for v in twin.crop_tint())
+        out.append((f"video {crop_name}", crop_name, list(drive.frames), tints[crop_name]))
+    paths = []
+    try:
+        folder = Path(photos) if photos is not None else resolve_crbd_dir() / "Images"
+        paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png"))
+    except (OSError, CrbdError):
+        if photos is not None:
+            raise
+    frames = []
+    for p in paths[:n_photos]:
+        bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if bgr is not None:
+            frames.append(np.ascontiguousarray(cv2.resize(bgr, (w, h), interpolation=cv2.INTER_AREA)[..., ::-1]))
+    name = "photos crbd"
+    if not frames:                      # no photographs here: twin stills of unrelated fields
+        rng = np.random.default_rng(seed)
+        name = "photos twin"
+        for i in range(n_photos or 56):
+            crop = Crop.maize() if i % 2 == 0 else Crop.soybean()
+            twin = FieldTwin(camera, crop, weed_cover=float(rng.uniform(0, 0.4)),
+                             missing=float(rng.uniform(0, 0.3)), seed=int(rng.integers(1 << 30)))
+            frames.append(twin.render(float(rng.uniform(-0.3, 0.3)) * crop.row_spacing_m, index=i).rgb)
+    out.append((name, "maize", frames, tints["maize"]))
+    return out
+
+
+def default_path_table(streams, *, warmup: int, repeats: int, engine: str = "auto") -> pd.DataFrame:
+    """The default path per stream and tint, against the reference in alternating passes, and exact.
+
+    Columns: ``stream``, ``tint``, ``frames``, ``fast_us`` (median over passes of a pass's mean, the tint
+    estimate and table switches at their share), ``fast_cpu_us``, ``reference_us``, ``speedup``
+    (reference / fast), ``auto_over_fixed`` (the automatic tint's ``fast_us`` over the fixed tint's) and
+    ``exact`` (:func:`rowlib.study.timing.exact_on`).
+    """
+    camera = Camera.paper().resized(STREAM_SIZE)
+    rows = []
+    for name, crop_name, frames, tint in streams:
+        crop = getattr(Crop, crop_name)()
+        for mode in ("auto", "fixed"):
+            target_ab = None if mode == "auto" else tint
+            fast = Guidance(camera, crop, target_ab=target_ab, engine=engine)
+            exact, _ = exact_on(fast, frames)
+            ref = Guidance(camera, crop, target_ab=target_ab, engine="reference")
+            t_fast, t_ref = compare_per_frame(fast.measure, ref.measure, frames, warmup=warmup, repeats=repeats)
+            rows.append(dict(stream=name, tint=mode, frames=len(frames), fast_us=t_fast.pass_median_s * 1e6,
+                             fast_cpu_us=t_fast.pass_cpu_s * 1e6, reference_us=t_ref.pass_median_s * 1e6,
+                             speedup=t_ref.pass_median_s / t_fast.pass_median_s, exact=exact))
+    table = pd.DataFrame(rows)
+    fixed = table[table.tint == "fixed"].set_index("stream").fast_us
+    table.insert(7, "auto_over_fixed", table.fast_us / table.stream.map(fixed))
+    return table
+
+
+def compare_baseline(streams, baseline, *, rounds: int, warmup: int, repeats: int) -> int:
+    """Time the default path of checkout ``baseline`` and of this one, alternating child processes.
+
+    Each round runs one child per checkout (the order alternates), each timing ``repeats`` passes of
+    every stream and tint; the table holds the median pass of each, and ``baseline_over_this``.
+    """
+    here = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        data, spec = Path(tmp) / "frames.npz", Path(tmp) / "spec.json"
+        np.savez(data, **{name: np.stack(frames) for name, _, frames, _ in streams})
+        spec.write_text(json.dumps(dict(size=STREAM_SIZE, warmup=warmup, repeats=repeats,
+                                        streams=[(name, crop, list(tint)) for name, crop, _, tint in streams])))
+        passes = {"baseline": {}, "this": {}}
+        for r in range(rounds):
+            for side in (("baseline", "this") if r % 2 == 0 else ("this", "baseline")):
+                root = Path(baseline).resolve() if side == "baseline" else here
+                env = dict(os.environ, PYTHONPATH=str(root))
+                done = subprocess.run([sys.executable, "-c", _CHILD, str(data), str(spec)], env=env, cwd=str(root),
+                                      capture_output=True, text=True)
+                if done.returncode:
+                    print(done.stderr, file=sys.stderr)
+                    return 1
+                for key, values in json.loads(done.stdout.strip().splitlines()[-1]).items():
+                    passes[side].setdefault(key, []).extend(values)
+    rows = []
+    for key in passes["this"]:
+        stream, mode = key.rsplit("/", 1)
+        base, this = float(np.median(passes["baseline"][key])), float(np.median(passes["this"][key]))
+        rows.append(dict(stream=stream, tint=mode, baseline_us=base * 1e6, this_us=this * 1e6,
+                         baseline_over_this=base / this, passes=len(passes["this"][key])))
+    print(f"the default path, {baseline} (baseline) against {here} (this), alternating child processes:")
+    print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     return 0
 
 
