@@ -115,6 +115,10 @@ class FastPath:
             return
         if self.numba:
             self._bits = segmentation_bits(tint_ab, self.radius_ab)
+            if self._fused:     # the kernel's arguments after the frame, gathered once per tint
+                self._measure_args = (self._window_rows, self._bits, self._kernel_k, self._kernel_d,
+                                      self._templates64, self._kernel_rows, self._kernel_xor, self._kernel_offsets,
+                                      self._kernel_uniform, self._kernel_banks)
         else:
             self.lut = segmentation_lut(tint_ab, self.radius_ab)
         self.tint_ab = tint_ab
@@ -223,9 +227,7 @@ class FastPath:
             return self.algorithm.measure(self.segment(rgb))
         if self._fused:
             # one compiled call from the windows to the offset and confidence (_from_scores' own arithmetic)
-            n_on, offset, conf = _kernels.window_measure(
-                _contiguous(rgb), self._window_rows, self._bits, self._kernel_k, self._kernel_d, self._templates64,
-                self._kernel_rows, self._kernel_xor, self._kernel_offsets, self._kernel_uniform, self._kernel_banks)
+            n_on, offset, conf = _kernels.window_measure(_contiguous(rgb), *self._measure_args)
             if n_on == 0 or n_on == self._n_bits:
                 return NO_PATTERN
             return Measurement(offset, conf)

@@ -52,6 +52,12 @@ __all__ = ["HAVE_NUMBA", "segment_rgb", "window_scores", "window_measure", "cell
            "vegetation"]
 
 
+#: ceil(2**32 / s) for the channel sums s = 1 .. 765 (0 for s = 0): for n = 256 g < 2**16,
+#: (n * ceil(2**32 / s)) >> 32 is n // s, since the product exceeds n / s by less than
+#: n / 2**32 < 2**-16 and n / s is at least 1 / s >= 1 / 765 below the next integer.
+#: A division costs tens of cycles; the tint's estimate divides once per pixel of its grid.
+_RECIPROCAL = np.array([0] + [-(-(1 << 32) // s) for s in range(1, 766)], np.int64)
+
 if HAVE_NUMBA:
     _JIT = dict(nogil=True, cache=True, boundscheck=False)
 
@@ -64,10 +70,18 @@ if HAVE_NUMBA:
         return (x * uint64(0x0101010101010101)) >> uint64(56)
 
     @njit(inline="always", **_JIT)
-    def _bit(bits, row, x):
-        # the table bit of pixel x of an (W, 3) RGB row: colour code r | g << 8 | b << 16
-        code = np.int64(row[x, 0]) | (np.int64(row[x, 1]) << 8) | (np.int64(row[x, 2]) << 16)
-        return (bits[code >> 3] >> (code & 7)) & 1
+    def _words(bits):
+        # the table (bit c & 7 of byte c >> 3) as little-endian 32-bit words: bit c & 31 of word c >> 5
+        return bits.view(np.uint32)
+
+    @njit(inline="always", **_JIT)
+    def _bit(words, row, x):
+        # the table bit of pixel x of an (W, 3) RGB row, colour code c = r | g << 8 | b << 16, from the
+        # table's words (_words): in 32-bit arithmetic the shift takes c itself as its bit index (x86
+        # shifts count mod 32), a few instructions per pixel fewer than bytes, and the look-up of the
+        # analysed rows' windows is most of a frame's time
+        c = np.uint32(row[x, 0]) | (np.uint32(row[x, 1]) << np.uint32(8)) | (np.uint32(row[x, 2]) << np.uint32(16))
+        return (words[c >> np.uint32(5)] >> (c & np.uint32(31))) & np.uint32(1)
 
     @njit(**_JIT)
     def cell_bits(cells, status, bits, boundary):
@@ -114,15 +128,14 @@ if HAVE_NUMBA:
         """
         ny, nx = grid.shape[0], grid.shape[1]
         n = ny * nx
-        bins = np.empty(n, np.int64)
+        bins = np.empty(n, np.uint8)
         hist = np.zeros(256, np.int64)
         for y in range(ny):
             for x in range(nx):
                 r, g, b = np.int64(grid[y, x, 0]), np.int64(grid[y, x, 1]), np.int64(grid[y, x, 2])
-                s = r + g + b
-                # 256 g / s is at least 1/765 from the next integer when it is not one, so the
-                # float division truncates to the integer floor division of the numpy engine
-                v = 85 if s == 0 else min(np.int64(256.0 * g / s), 255)
+                # 256 g // s by a multiplication, exactly the integer floor division of the numpy
+                # engine (see _RECIPROCAL), and 85 for black (s = 0, whose reciprocal is 0)
+                v = min((256 * g * _RECIPROCAL[r + g + b]) >> 32, 255) if r + g + b else 85
                 bins[y * nx + x] = v
                 hist[v] += 1
         total = 0
@@ -152,10 +165,11 @@ if HAVE_NUMBA:
     def segment_rgb(rgb, bits, out):
         """``out[y * W + x] = table bit of pixel (y, x)`` ((H, W, 3) uint8 RGB in, 1-D uint8 0/1 out)."""
         h, w = rgb.shape[0], rgb.shape[1]
+        words = _words(bits)
         for y in range(h):
             row, base = rgb[y], y * w
             for x in range(w):
-                out[base + x] = _bit(bits, row, x)
+                out[base + x] = _bit(words, row, x)
         return out
 
     @njit(**_JIT)
@@ -183,10 +197,11 @@ if HAVE_NUMBA:
         n = n_rows * w
         out = rows_out.reshape(n)
         if k == 1 and d == 1:
+            words = _words(bits)
             for i in range(n_rows):
                 row, base = rgb[win_rows[i, 0]], i * w
                 for x in range(w):
-                    out[base + x] = _bit(bits, row, x)
+                    out[base + x] = _bit(words, row, x)
         else:
             _filter(rgb, win_rows, bits, k, d, out)
         return _score(out, templates, xor_out)
@@ -275,11 +290,12 @@ if HAVE_NUMBA:
         n = n_rows * s
         # 1. table look-up of window rows 0 .. k + d - 2 of every analysed row, into the padded layout
         seg = np.empty((k + d - 1, n), np.uint8)
+        words = _words(bits)
         for i in range(n_rows):
             for r in range(k + d - 1):
                 row, dst = rgb[win_rows[i, r]], seg[r, i * s + q:i * s + q + w]
                 for x in range(w):
-                    dst[x] = _bit(bits, row, x)
+                    dst[x] = _bit(words, row, x)
         # 2. for each median row j = 0 .. d - 1 (window row kk + j): vertical k-sums (a running
         #    update from row j - 1), the edge columns replicated into the slack, horizontal k-sums,
         #    the majority threshold, ORed into ``on`` (the vertical part of the dilation)

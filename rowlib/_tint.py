@@ -42,7 +42,6 @@ import cv2
 import numpy as np
 
 from . import _kernels
-from .segmentation import rgb_to_lab
 
 __all__ = ["GRID_PX", "SMOOTHING", "STEP", "ESTIMATE_EVERY", "grid_step", "vegetation", "TintFollower"]
 
@@ -138,6 +137,10 @@ class TintFollower:
         self.step_ab = (float(radius_ab[0]) * STEP, float(radius_ab[1]) * STEP)
         self.numba = numba
         self._out = np.empty((self.grid_px, 3), np.uint8)
+        # the vegetation's colours in [0, 1] and in Lab, as rgb_to_lab converts them (the same float32
+        # operations and OpenCV call, without a new array and a check per estimate)
+        self._unit = np.empty((1, self.grid_px, 3), np.float32)
+        self._lab = np.empty((1, self.grid_px, 3), np.float32)
         self.reset()
 
     def reset(self):
@@ -153,10 +156,14 @@ class TintFollower:
             pixels = self._out[:_kernels.vegetation(grid, self._out)]
         else:
             pixels = vegetation(grid)
-        if pixels.shape[0] == 0:
-            return None
-        _, sum_a, sum_b, _ = cv2.sumElems(rgb_to_lab(pixels[None]))    # float64 sums per channel
         n = pixels.shape[0]
+        if n == 0:
+            return None
+        # rgb_to_lab(pixels[None]): uint8 -> float32 times float32(1/255), then OpenCV's RGB -> Lab
+        unit, lab = self._unit[:, :n], self._lab[:, :n]
+        np.multiply(pixels[None], np.float32(1 / 255), out=unit)
+        cv2.cvtColor(unit, cv2.COLOR_RGB2Lab, dst=lab)
+        _, sum_a, sum_b, _ = cv2.sumElems(lab)    # float64 sums per channel
         return sum_a / n, sum_b / n
 
     def update(self, rgb):

@@ -164,6 +164,7 @@ class Guidance:
         self.engine = resolve_engine(engine)
         check_choice(method, "method", METHODS)
         self.camera, self.crop, self.method = camera, crop, method
+        self._shape3 = tuple(camera.size) + (3,)
         self.target_ab, self.radius_ab = target_ab, radius_ab
         self.options = (dict(lines=lines) if method == "pattern" else dict(undistort=undistort)) | options
         # validate the segmentation parameters now, not on the first frame
@@ -228,7 +229,10 @@ class Guidance:
         :data:`~rowlib.measurement.NO_PATTERN` on a frame whose mask holds no
         plant (or only plant), and with the automatic tint before any tint.
         """
-        self._check(rgb)
+        # the checks of _check in three comparisons for the frames a controller sends (an ndarray of the
+        # camera's shape, uint8); anything else gets the full check and its message
+        if rgb.__class__ is not np.ndarray or rgb.shape != self._shape3 or rgb.dtype != np.uint8:
+            self._check(rgb)
         if self._tint(rgb) is None:
             return NO_PATTERN
         if self._fast is None:
