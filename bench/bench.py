@@ -38,6 +38,17 @@ is their ratio (more than 1: this checkout is faster).
     python bench/bench.py            # full run (about two minutes)
     python bench/bench.py --smoke    # CI: a few frames, to check that it runs and is exact
     python bench/bench.py --size 240x320 --baseline /tmp/base   # this checkout against another
+    python bench/bench.py --stages   # where a default-path frame's time goes (numba engine)
+
+``--stages`` times, on each stream, the pieces of a default-path frame (the
+best of several passes each, the floor the code reaches on this machine): the
+compiled kernel alone (``kernel``), the table look-up of the analysed rows'
+windows alone (``lookup``, :func:`rowlib._kernels.segment_rgb` on those frame
+rows), the rest of the kernel (``filter_score``: median, dilation, packing,
+XOR popcount, offset), the Python around it (``python``: fixed-tint measure
+minus kernel), the automatic tint's estimate (``estimate``, once every
+``ESTIMATE_EVERY`` frames) and its cost per frame in the pipeline
+(``auto_extra``: automatic minus fixed tint).
 """
 
 from __future__ import annotations
@@ -137,7 +148,12 @@ def main(argv=None) -> int:
                         help="repo root of another checkout: time its default path against this one's")
     parser.add_argument("--baseline-rounds", type=int, default=6,
                         help="alternating child processes per checkout with --baseline (default 6)")
+    parser.add_argument("--stages", action="store_true",
+                        help="only where a default-path frame's time goes, stage by stage (numba engine)")
     args = parser.parse_args(argv)
+    if args.stages:
+        return stages(stream_frames(n_video=args.video_frames, photos=args.photos, n_photos=3 if args.smoke else None),
+                      batches=3 if args.smoke else 15)
     if args.baseline is not None and not (Path(args.baseline) / "rowlib" / "guidance.py").is_file():
         parser.error(f"--baseline must be a repo root holding rowlib/guidance.py, got {args.baseline!r}")
     try:
@@ -325,6 +341,49 @@ def compare_baseline(streams, baseline, *, rounds: int, warmup: int, repeats: in
                          baseline_over_this=base / this, passes=len(passes["this"][key])))
     print(f"the default path, {baseline} (baseline) against {here} (this), alternating child processes:")
     print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    return 0
+
+
+def stages(streams, *, batches: int) -> int:
+    """Print the floor (best pass of ``batches``) of each stage of a default-path frame, per stream."""
+    from rowlib import _kernels
+    from rowlib._tint import ESTIMATE_EVERY
+
+    if not _kernels.HAVE_NUMBA:
+        print("--stages times the numba engine, which is not installed here", file=sys.stderr)
+        return 1
+
+    def best(fn, items):
+        times = []
+        for _ in range(batches):
+            t0 = time.perf_counter()
+            for item in items:
+                fn(item)
+            times.append((time.perf_counter() - t0) / len(items))
+        return min(times) * 1e6
+
+    camera = Camera.paper().resized(STREAM_SIZE)
+    rows = []
+    for name, crop_name, frames, tint in streams:
+        crop = getattr(Crop, crop_name)()
+        auto, fixed = Guidance(camera, crop), Guidance(camera, crop, target_ab=tint)
+        for f in frames:
+            auto.measure(f)
+        fast = fixed._fast
+        args = fast._measure_args
+        win = [np.ascontiguousarray(f[fast._window_rows.ravel()]) for f in frames]   # the windows' rows
+        out = np.empty(win[0].shape[0] * win[0].shape[1], np.uint8)
+        kernel = best(lambda f: _kernels.window_measure(f, *args), frames)
+        lookup = best(lambda w: _kernels.segment_rgb(w, fast._bits, out), win)
+        measure_fixed, measure_auto = best(fixed.measure, frames), best(auto.measure, frames)
+        estimate = best(auto._follower.estimate, frames)
+        rows.append(dict(stream=name, lookup_px=out.size, lookup_us=lookup, filter_score_us=kernel - lookup,
+                         kernel_us=kernel, python_us=measure_fixed - kernel, fixed_us=measure_fixed,
+                         estimate_us=estimate, estimate_per_frame_us=estimate / ESTIMATE_EVERY,
+                         auto_extra_us=measure_auto - measure_fixed, auto_us=measure_auto))
+    print(f"where a default-path frame's time goes (best of {batches} passes, microseconds):")
+    with pd.option_context("display.width", 250, "display.max_columns", 30):
+        print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.1f}"))
     return 0
 
 

@@ -217,12 +217,24 @@ def test_non_contiguous_frame_gives_the_same_measurement(cam, field_sets, engine
     assert auto[0].measure(view) == auto[1].measure(rgb) and auto[0].tint_ab == auto[1].tint_ab
 
 
+class _Sub(np.ndarray):
+    """A frame type of a caller's own (np.memmap is one)."""
+
+
 def test_rejects_bad_frames_and_options(cam, engine):
     fast = Guidance(cam, Crop.maize(), target_ab=(-40.0, 40.0), engine=engine)
     with pytest.raises(ValueError, match="camera's size"):
         fast.measure(np.zeros((120, 160, 3), np.uint8))
     with pytest.raises(TypeError, match="uint8"):
         fast.measure(np.zeros((240, 320, 3), np.float32))
+    with pytest.raises(TypeError, match="ndarray"):
+        fast.measure(np.zeros((240, 320, 3), np.uint8).tolist())
+    with pytest.raises(ValueError, match=r"\(H, W, 3\)"):
+        fast.measure(np.zeros((240, 320, 4), np.uint8))
+    frame = np.zeros((240, 320, 3), np.uint8)
+    frame[:, ::40] = (40, 160, 40)
+    # an ndarray subclass takes the full check, and the same path
+    assert fast.measure(frame.view(_Sub)) == fast.measure(frame)
     with pytest.raises(ValueError, match="method"):
         Guidance(cam, Crop.maize(), method="hough", target_ab=(-40.0, 40.0), engine=engine)
     with pytest.raises(ValueError, match="pattern method"):

@@ -154,3 +154,13 @@ def test_estimates_every_few_frames_once_there_is_a_tint(numba):
 def test_every_must_be_a_positive_integer(every):
     with pytest.raises(ValueError, match="every"):
         TintFollower((240, 320), (14.0, 40.0), numba=False, every=every)
+
+
+def test_reciprocal_levels_are_the_integer_floor_division():
+    # the numba estimate takes 256 g // s as (256 g * _RECIPROCAL[s]) >> 32: exact for every channel sum
+    g = np.arange(256, dtype=np.int64)[:, None]
+    s = np.arange(1, 766, dtype=np.int64)[None, :]
+    ok = g <= s                                   # g is one of the three channels of s = r + g + b
+    got = (256 * g * _kernels._RECIPROCAL[s]) >> 32
+    assert np.array_equal(got[ok], (256 * g // s)[ok])
+    assert _kernels._RECIPROCAL[0] == 0
