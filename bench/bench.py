@@ -29,7 +29,10 @@ unrelated photographs (the CRBD images of ``--photos``, resized to 320x240 in
 memory; where there is no such folder, twin stills of random unrelated fields,
 crops, weeds, light and offsets). Each stream and tint is timed against the
 reference in alternating passes, as above, and checked exact frame by frame;
-``auto_over_fixed`` is the automatic tint's time over the fixed tint's. With
+``auto_over_fixed`` is the automatic tint's time over the fixed tint's, and
+``first_pass_us`` the time per frame of one pass over the stream with no
+table cached yet (the tables that the automatic tint moves to are built then,
+about 30 ms each: on a long drive that is most of the time). With
 ``--baseline DIR`` (another checkout's repo root, e.g. ``git worktree add
 /tmp/base main``) the default path of that checkout and of this one are timed
 on the same frames in alternating child processes, and ``baseline_over_this``
@@ -66,7 +69,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from rowlib import Camera, Crop
+from rowlib import Camera, Crop, _colour_table
 from rowlib.guidance import ENGINES, Guidance, resolve_engine
 from rowlib.study.crbd import CrbdError, resolve_crbd_dir
 from rowlib.study.results import atomic_write
@@ -93,7 +96,7 @@ STREAM_SIZE = (240, 320)
 _CHILD = r"""
 import json, sys, time
 import numpy as np
-from rowlib import Camera, Crop
+from rowlib import Camera, Crop, _colour_table
 from rowlib.guidance import Guidance
 data = np.load(sys.argv[1])
 spec = json.loads(open(sys.argv[2]).read())
@@ -287,8 +290,11 @@ def default_path_table(streams, *, warmup: int, repeats: int, engine: str = "aut
 
     Columns: ``stream``, ``tint``, ``frames``, ``fast_us`` (median over passes of a pass's mean, the tint
     estimate and table switches at their share), ``fast_cpu_us``, ``reference_us``, ``speedup``
-    (reference / fast), ``auto_over_fixed`` (the automatic tint's ``fast_us`` over the fixed tint's) and
-    ``exact`` (:func:`rowlib.study.timing.exact_on`).
+    (reference / fast), ``auto_over_fixed`` (the automatic tint's ``fast_us`` over the fixed tint's),
+    ``first_pass_us`` (the stream's frames once, in order, with no table cached in the process: what a
+    run over the stream pays, every segmentation table its tints need built once; with a fixed tint the
+    construction builds it, untimed), ``first_pass_tints`` (the tints of that pass) and ``exact``
+    (:func:`rowlib.study.timing.exact_on`).
     """
     camera = Camera.paper().resized(STREAM_SIZE)
     rows = []
@@ -296,13 +302,22 @@ def default_path_table(streams, *, warmup: int, repeats: int, engine: str = "aut
         crop = getattr(Crop, crop_name)()
         for mode in ("auto", "fixed"):
             target_ab = None if mode == "auto" else tint
+            _colour_table._cached_bits.cache_clear()       # no table of an earlier stream or pass
+            _colour_table._cached_lut.cache_clear()
             fast = Guidance(camera, crop, target_ab=target_ab, engine=engine)
+            used = set()
+            t0 = time.perf_counter()
+            for f in frames:
+                fast.measure(f)
+                used.add(fast.tint_ab)
+            first_pass = (time.perf_counter() - t0) / len(frames)
             exact, _ = exact_on(fast, frames)
             ref = Guidance(camera, crop, target_ab=target_ab, engine="reference")
             t_fast, t_ref = compare_per_frame(fast.measure, ref.measure, frames, warmup=warmup, repeats=repeats)
             rows.append(dict(stream=name, tint=mode, frames=len(frames), fast_us=t_fast.pass_median_s * 1e6,
                              fast_cpu_us=t_fast.pass_cpu_s * 1e6, reference_us=t_ref.pass_median_s * 1e6,
-                             speedup=t_ref.pass_median_s / t_fast.pass_median_s, exact=exact))
+                             speedup=t_ref.pass_median_s / t_fast.pass_median_s, first_pass_us=first_pass * 1e6,
+                             first_pass_tints=len(used), exact=exact))
     table = pd.DataFrame(rows)
     fixed = table[table.tint == "fixed"].set_index("stream").fast_us
     table.insert(7, "auto_over_fixed", table.fast_us / table.stream.map(fixed))
