@@ -36,7 +36,9 @@ about 30 ms each: on a long drive that is most of the time). With
 ``--baseline DIR`` (another checkout's repo root, e.g. ``git worktree add
 /tmp/base main``) the default path of that checkout and of this one are timed
 on the same frames in alternating child processes, and ``baseline_over_this``
-is their ratio (more than 1: this checkout is faster).
+is their ratio (more than 1: this checkout is faster), of the wall-clock time
+and (``cpu_baseline_over_this``) of the processor time, the steadier one on a
+busy machine.
 
     python bench/bench.py            # full run (about two minutes)
     python bench/bench.py --smoke    # CI: a few frames, to check that it runs and is exact
@@ -111,10 +113,10 @@ for name, crop_name, tint in spec["streams"]:
             g.measure(f)
         passes = []
         for _ in range(spec["repeats"]):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for f in frames:
                 g.measure(f)
-            passes.append((time.perf_counter() - t0) / len(frames))
+            passes.append(((time.perf_counter() - t0) / len(frames), (time.process_time() - c0) / len(frames)))
         out[name + "/" + mode] = passes
 print(json.dumps(out))
 """
@@ -351,9 +353,13 @@ def compare_baseline(streams, baseline, *, rounds: int, warmup: int, repeats: in
     rows = []
     for key in passes["this"]:
         stream, mode = key.rsplit("/", 1)
-        base, this = float(np.median(passes["baseline"][key])), float(np.median(passes["this"][key]))
-        rows.append(dict(stream=stream, tint=mode, baseline_us=base * 1e6, this_us=this * 1e6,
-                         baseline_over_this=base / this, passes=len(passes["this"][key])))
+        # median pass of the wall-clock time and of the processor time (which leaves out the waits for a
+        # core while another program ran: the steadier of the two on a shared machine)
+        base, this = np.median(passes["baseline"][key], axis=0), np.median(passes["this"][key], axis=0)
+        rows.append(dict(stream=stream, tint=mode, baseline_us=base[0] * 1e6, this_us=this[0] * 1e6,
+                         baseline_over_this=base[0] / this[0], baseline_cpu_us=base[1] * 1e6,
+                         this_cpu_us=this[1] * 1e6, cpu_baseline_over_this=base[1] / this[1],
+                         passes=len(passes["this"][key])))
     print(f"the default path, {baseline} (baseline) against {here} (this), alternating child processes:")
     print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     return 0
