@@ -62,8 +62,8 @@ test: $(STAMP)  ## run the unit tests
 bench: $(STAMP)  ## time the fast path against the reference in one run (CI smoke: make bench BENCH_ARGS=--smoke)
 	$(PY) bench/bench.py $(BENCH_ARGS)
 
-check: $(STAMP)  ## reduced reproduction of Tables 1-8 against the paper; fails unless its deviations are those of data/paper/deviations.csv
-	$(PY) -m rowlib.study.check
+check: $(STAMP)  ## reduced reproduction of Tables 1-8 on the field twin, strict against data/paper/deviations.csv; the paper preset beside it (results/tables/twin_presets.csv)
+	$(PY) -m rowlib.study.check --beside paper
 
 whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the paper leaves open, results/tables/beyond_*.csv
 	@mkdir -p results/notebooks

@@ -414,7 +414,7 @@ def write_preset_values(values: dict, path=None) -> None:
     if unknown or len(values) != len(space):
         raise ValueError(f"values must name every preset setting once; unknown {unknown}, "
                          f"missing {sorted(set(space) - set(values))}")
-    table["value"] = [f"{values[n]:.4g}" if space[n]["kind"] == "float" else str(values[n]) for n in table["name"]]
+    table["value"] = [repr(float(values[n])) if space[n]["kind"] == "float" else str(values[n]) for n in table["name"]]
     for name in table["name"]:       # every written value is within its range
         parse_preset_value(space[name], table.loc[table["name"] == name, "value"].item())
     atomic_write(path, lambda p: table.to_csv(p, index=False, lineterminator="\n"))
