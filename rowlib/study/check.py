@@ -91,8 +91,8 @@ def tolerance(metric: str, paper_value: float) -> float:
 
 
 def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, crops=("maize", "soybean"),
-                 **options):
-    """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set).
+                 conditions=None, **options):
+    """The sweeps of Tables 1-8 (missing_5 is not run: it is the weed_20 set), or of ``conditions`` only.
 
     ``options`` are fields of :class:`~rowlib.study.sweeps.Sweep`: ``twin``
     (a :class:`~rowlib.twin.TwinConfig` or a dict of its settings to change,
@@ -100,7 +100,8 @@ def paper_sweeps(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, c
     ``plant_scale``, ``size``, ``radius_ab``; None keeps a default. Variants
     with options must keep the seven (algorithm, variant) rows of the tables.
     """
-    conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
+    if conditions is None:
+        conditions = SERIES["weed"] + [c for c in SERIES["missing"] if c != "missing_5"]
     options = {name: value for name, value in options.items() if value is not None}
     if "variants" in options:
         options["variants"] = tuple(options["variants"])

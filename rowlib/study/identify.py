@@ -31,7 +31,6 @@ System identification, not tuning:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 import time
@@ -42,15 +41,13 @@ import numpy as np
 import pandas as pd
 
 from ..camera import PAPER_DIST, Camera
-from ..crop import Crop
 from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_value, preset_twin_settings, \
     read_preset_file
-from .check import tolerance
+from .check import paper_sweeps, tolerance
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import REPO_ROOT, RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table
-from .sweeps import Sweep, offsets_for, run_sweep_groups
-from .variants import VARIANTS
+from .sweeps import local_pool, run_sweep_groups
 from .whatif import Case, case_options
 
 __all__ = ["SPLIT", "ROLES", "load_split", "split_rule", "cells_of_role", "preset_space", "preset_case",
@@ -149,11 +146,8 @@ def preset_case(values: dict, camera: Camera | None = None) -> Case:
 def calibration_sweeps(values: dict, *, per_offset: int, step_m: float, seed: int = 0,
                        conditions=CALIBRATION_CONDITIONS) -> list:
     """The sweeps of one trial: both crops at the calibration conditions, under the preset ``values``."""
-    options = case_options(preset_case(values))
-    options["twin"] = {k: v for k, v in options.get("twin", {}).items()}
-    return [Sweep(crop, cond, offsets_for(Crop.by_name(crop), step_m=step_m), per_offset=per_offset, seed=seed,
-                  **options)
-            for crop in ("maize", "soybean") for cond in conditions]
+    return paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, conditions=conditions,
+                        **case_options(preset_case(values)))
 
 
 # ---------------------------------------------------------------------- the objective
@@ -204,10 +198,6 @@ def _suggest(trial, space) -> dict:
     return values
 
 
-def _field_values(space) -> dict:
-    return {row["name"]: parse_preset_value(row, row["field"]) for row in space}
-
-
 def _journal(folder: Path):
     import optuna
     from optuna.storages import JournalStorage
@@ -248,15 +238,7 @@ def run_search(n_trials: int = 300, *, folder=SEARCH_DIR, table=SEARCH_TABLE, se
     study = optuna.create_study(storage=storage, study_name=study_name, direction="maximize", load_if_exists=True)
     own_pool = None
     if objective is None:
-        from concurrent.futures import ProcessPoolExecutor
-        import multiprocessing
-        import os
-
-        from .sweeps import _init_worker
-
-        n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
-        own_pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_init_worker,
-                                       mp_context=multiprocessing.get_context("forkserver"))
+        own_pool = local_pool(workers)      # one pool for every trial
         paper, split = load_paper_tables(), load_split()
 
         def objective(values):
@@ -290,7 +272,7 @@ def run_search(n_trials: int = 300, *, folder=SEARCH_DIR, table=SEARCH_TABLE, se
                 study.sampler = optuna.samplers.TPESampler(seed=seed + done, n_startup_trials=20,
                                                            multivariate=True, group=True)
             if done == 0 and not study.trials:
-                study.enqueue_trial(_field_values(space))
+                study.enqueue_trial(paper_preset_values(column="field"))
             study.optimize(wrapped, n_trials=1, catch=())
             done = len([t for t in study.trials if t.state.name == "COMPLETE"])
             rows = _trials_table(study)
@@ -368,8 +350,7 @@ def identification_state(table=SEARCH_TABLE, folder=SEARCH_DIR, presets_table=TA
 
 
 def _values_of_row(row, space) -> dict:
-    return {r["name"]: parse_preset_value(r, str(row[r["name"]])) if r["kind"] != "float"
-            else parse_preset_value(r, repr(float(row[r["name"]]))) for r in space}
+    return {r["name"]: parse_preset_value(r, str(row[r["name"]])) for r in space}
 
 
 def confirm(top: int = 5, *, table=SEARCH_TABLE, folder=SEARCH_DIR, per_offset: int = 12, step_m: float = 0.02,

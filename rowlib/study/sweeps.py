@@ -47,7 +47,7 @@ from ..twin.field import PLANTS_DIR, FieldTwin, TwinConfig
 
 __all__ = [
     "Condition", "CONDITIONS", "SERIES", "Variant", "VARIANTS", "Sweep", "offsets_for",
-    "make_algorithm", "build_algorithms", "run_sweeps", "run_sweep_groups", "ROW_COLUMNS", "CACHE_DIR", "TwinConfig",
+    "make_algorithm", "build_algorithms", "run_sweeps", "run_sweep_groups", "local_pool", "ROW_COLUMNS", "CACHE_DIR", "TwinConfig",
 ]
 
 CACHE_DIR = RESULTS_DIR / "cache"
@@ -253,6 +253,16 @@ def _init_worker():
     cv2.setNumThreads(1)
 
 
+def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
+    """The default pool of the sweeps: ``workers`` processes (all cores when None), one OpenCV thread each.
+
+    forkserver, not fork: OpenCV's thread pool does not survive a fork once it
+    has run in the parent, and the forked workers would hang.
+    """
+    return ProcessPoolExecutor(max_workers=(os.cpu_count() or 1) if workers is None else int(workers),
+                               initializer=_init_worker, mp_context=multiprocessing.get_context("forkserver"))
+
+
 #: The columns of the rows of :func:`run_sweeps`.
 ROW_COLUMNS = ["crop", "condition", "offset_m", "algorithm", "variant", "options", "index", "estimate_m",
                "confidence"]
@@ -318,10 +328,7 @@ def _run_tasks(tasks, *, executor, workers, cache_dir, progress) -> list:
                 bar.update()
     else:
         own = executor is None
-        # forkserver, not fork: OpenCV's thread pool does not survive a fork once
-        # it has run in the parent, and the forked workers would hang
-        pool = (ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                                    mp_context=multiprocessing.get_context("forkserver")) if own else executor)
+        pool = local_pool(workers) if own else executor
         try:
             futures = {pool.submit(_cached_task, sweep, off, cache): i for i, (sweep, off) in enumerate(tasks)}
             for fut in as_completed(futures):

@@ -364,11 +364,7 @@ def parse_preset_value(row: dict, text: str):
     """One value of a preset row (``kind``, ``low``, ``high``, ``choices``) from its text, checked against its range."""
     name, kind = row["name"], row["kind"]
     if kind == "float":
-        value = check_finite(float(text), name)
-        low, high = float(row["low"]), float(row["high"])
-        if not low <= value <= high:
-            raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {name}={value!r}")
-        return value
+        return _check_in(float(text), name, float(row["low"]), float(row["high"]))
     choices = row["choices"].split(";")
     check_choice(text, name, choices)
     return text
