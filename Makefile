@@ -62,8 +62,8 @@ test: $(STAMP)  ## run the unit tests
 bench: $(STAMP)  ## time the fast path against the reference in one run (CI smoke: make bench BENCH_ARGS=--smoke)
 	$(PY) bench/bench.py $(BENCH_ARGS)
 
-check: $(STAMP)  ## reduced reproduction of Tables 1-8 on the field twin, strict against data/paper/deviations.csv; the paper preset beside it (results/tables/twin_presets.csv)
-	$(PY) -m rowlib.study.check --beside paper
+check: $(STAMP)  ## reduced reproduction of Tables 1-8 on the paper's twin and, beside it, the field twin, each strict against data/paper/deviations_PRESET.csv (results/tables/twin_presets.csv)
+	$(PY) -m rowlib.study.check --preset paper --beside field
 
 whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the paper leaves open, results/tables/beyond_*.csv
 	@mkdir -p results/notebooks
@@ -72,9 +72,10 @@ whatif: $(STAMP)  ## notebook 09 at the check's size (~70 min): the choices the 
 		&& mv results/notebooks/09_open_choices_whatif.ipynb.tmp.ipynb results/notebooks/09_open_choices_whatif.ipynb
 
 IDENTIFY_TRIALS ?= 300
-identify: $(STAMP)  ## the paper preset identified on the calibration cells (not in CI; resumable, about 1-3 h): results/tables/paper_twin_search.csv, data/paper/twin_preset.csv
+identify: $(STAMP)  ## the paper preset identified on the calibration cells (not in CI; resumable, about 1-3 h): results/tables/paper_twin_search.csv, data/paper/twin_preset.csv; then one setting at a time about it, results/tables/paper_twin_cell_needs.csv
 	$(RUNLOG) identify-search -- $(PY) -m rowlib.study.identify search --trials $(IDENTIFY_TRIALS)
 	$(RUNLOG) identify-confirm -- $(PY) -m rowlib.study.identify confirm --top 5
+	$(RUNLOG) identify-diagnose -- $(PY) -m rowlib.study.identify diagnose
 
 clean:  ## remove results/cache, results/check and __pycache__ (keeps .venv and committed results)
 	rm -rf results/cache results/check .pytest_cache

@@ -90,10 +90,12 @@ def test_paper_layout_puts_cells_in_place():
 
 
 @pytest.mark.parametrize("argv, name", [(["--per-offset", "1"], "per_offset"), (["--step-m", "-0.01"], "step_m"),
-                                        (["--step-m", "nan"], "step_m")])
+                                        (["--step-m", "nan"], "step_m"),
+                                        (["--preset", "field", "--beside", "field"], "--beside"),
+                                        (["--deviations", "/nonexistent/list.csv"], "no deviations list")])
 def test_the_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, argv, name):
     assert check_main(argv + ["--out", str(tmp_path)]) == 2        # 1 is kept for a failed check
-    assert f"error: {name} must" in capsys.readouterr().err
+    assert f"error: {name}" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 
 
@@ -145,8 +147,9 @@ def test_the_check_holds_the_reproduction_to_the_list():
                                     "not in the report"])
 
 
-def test_the_committed_list_gives_a_cause_for_counted_cells_of_the_paper():
-    deviations = load_deviations()
+@pytest.mark.parametrize("preset", ["paper", "field"])
+def test_the_committed_list_gives_a_cause_for_counted_cells_of_the_paper(preset):
+    deviations = load_deviations(DEVIATIONS[preset])
     paper = load_paper_tables()
     cells = deviations[deviations["table"] != "claim"]
     assert set(cells["table"].astype(int)) <= set(COUNTED_TABLES)
@@ -169,7 +172,8 @@ def test_a_bad_list_is_refused(tmp_path, text, match):
         load_deviations(path)
     with pytest.raises(FileNotFoundError, match="no deviations list"):
         load_deviations(tmp_path / "none.csv")
-    assert DEVIATIONS.name == "deviations.csv"
+    assert {p: path.name for p, path in DEVIATIONS.items()} == {"paper": "deviations_paper.csv",
+                                                                "field": "deviations_field.csv"}
 
 
 def test_the_report_gives_each_cell_its_role_in_the_split():

@@ -220,3 +220,44 @@ def test_the_state_says_how_far_the_search_is(tmp_path):
     state = identify.identification_state(table=tmp_path / "trials.csv", folder=tmp_path, n_trials=300,
                                           preset_file=preset)
     assert state["trials_done"] == 3 and "3 of 300 trials" in state["text"] and len(state["best"]) == 3
+
+
+# ---------------------------------------------------------------- the diagnosis about the preset
+def test_one_at_a_time_cases_move_one_setting_and_keep_the_others():
+    values = paper_preset_values()
+    space = identify.preset_space()
+    cases = identify.oat_cases(values, points=3)
+    assert cases[0] == ("preset", "", values)
+    floats = [r for r in space if r["kind"] == "float"]
+    others = sum(len(r["choices"].split(";")) - 1 for r in space if r["kind"] != "float")
+    assert len(cases) == 1 + 3 * len(floats) + others     # identified floats lie inside, not on, the grid
+    for setting, value, case in cases[1:]:
+        moved = [name for name in values if case[name] != values[name]]
+        assert moved == [setting] and str(case[setting]) == value
+    lens = [float(v) for s, v, _ in cases if s == "lens_k1"]
+    assert lens == [-0.35, -0.25, -0.15]
+    with pytest.raises(ValueError, match="points"):
+        identify.oat_cases(values, points=1)
+
+
+def test_cell_needs_name_the_changes_that_bring_a_cell_within_tolerance():
+    key = dict(table="1", crop="maize", algorithm="Pattern", variant="All Lines", condition="weed_5",
+               metric="precision_mm", role="calibration", paper=18.0, tolerance=8.0)
+    other = key | dict(condition="weed_60", paper=30.0, tolerance=10.5)
+
+    def row(cell, setting, value, ours):
+        ok = abs(ours - cell["paper"]) <= cell["tolerance"]
+        return cell | dict(setting=setting, value=value, reproduced=ours, ok=ok,
+                           norm_error=abs(ours - cell["paper"]) / cell["tolerance"])
+
+    cells = pd.DataFrame([row(key, "preset", "", 36.0), row(key, "lens_k1", "-0.35", 24.0),
+                          row(key, "n_rows", "4", 30.0), row(key, "plants", "top", 50.0),
+                          row(other, "preset", "", 116.0), row(other, "lens_k1", "-0.35", 90.0),
+                          row(other, "n_rows", "4", float("nan"))])
+    needs = identify._cell_needs(cells).set_index("condition")
+    assert needs.loc["weed_5", "passes_with"] == "lens_k1=-0.35"
+    assert needs.loc["weed_5", "closest"] == "lens_k1=-0.35"
+    assert needs.loc["weed_60", "passes_with"] == ""                 # no single change gets there
+    assert needs.loc["weed_60", "closest"] == "lens_k1=-0.35"
+    assert needs.loc["weed_60", "closest_norm_error"] == pytest.approx(60 / 10.5)
+    assert needs.loc["weed_5", "preset"] == 36.0 and needs.loc["weed_5", "role"] == "calibration"

@@ -62,6 +62,21 @@ def test_readme_follows_the_cells_and_claims(tmp_path):
     assert "**The bar is not met.**" in text    # 99 % of the cells, but a claim fails
 
 
+def test_readme_reads_the_paper_preset_and_puts_the_field_preset_beside_it(tmp_path):
+    root = make_results(tmp_path / "results", paper_as_summary())
+    paper, _ = check_report(paper_as_summary())
+    field, _ = check_report(paper_as_summary(scale_precision=3.0))
+    both = pd.concat([paper.assign(preset="paper"), field.assign(preset="field")], ignore_index=True)
+    both[both["table"] != "claim"].to_csv(root / "tables" / "comparison_with_paper.csv", index=False)
+    text = report.render_readme(root)
+    assert "On the paper preset" in text
+    assert "**Within tolerance: 230 of 230 (100 %)" in text           # the paper preset's cells only
+    assert "- calibration cells (the split's, Tables 1-8): 84 of 84 (100 %) within tolerance" in text
+    field_ok = int(field[field["table"].isin([str(t) for t in (1, 2, 3, 5, 6, 7)]) & ~field["suspect"]]["ok"].sum())
+    assert f"On the field preset (the twin calibrated on real rows), beside it: {field_ok} of 230" in text
+    assert field_ok < 230
+
+
 def test_readme_is_the_same_bytes_for_the_same_results(tmp_path):
     root = make_results(tmp_path / "results", paper_as_summary())
     first = report.write_readme(root).read_bytes()

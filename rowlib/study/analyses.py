@@ -163,7 +163,7 @@ def band_cover(mask, band) -> tuple:
 
 
 def pattern_confidence_ceiling(crop: str, condition: str = "weed_5", *, n_frames: int = 20, seed: int = 0,
-                               settings: dict | None = None) -> pd.DataFrame:
+                               settings: dict | None = None, **sweep_options) -> pd.DataFrame:
     """The pattern method's confidence (Eq. (2)) against the most its rows could give (beyond the paper).
 
     Eq. (2) depends on how crisply the rows fill the template's band: a mask
@@ -173,6 +173,10 @@ def pattern_confidence_ceiling(crop: str, condition: str = "weed_5", *, n_frames
     twin that renders the frames changes as ``settings`` says
     (:data:`CONFIDENCE_SETTINGS` by default: as drawn, without the yaw, and
     with clean rows: no yaw, weeds, missing plants or shade).
+    ``sweep_options`` are those of :func:`rowlib.study.check.paper_sweeps`
+    (a preset's twin, lens, drawn plant scale and variants, as
+    ``case_options(preset_case(values))`` gives them): the Pattern/All Lines
+    variant is then the one of ``variants``, with its options.
 
     Returns
     -------
@@ -187,8 +191,11 @@ def pattern_confidence_ceiling(crop: str, condition: str = "weed_5", *, n_frames
     settings = CONFIDENCE_SETTINGS if settings is None else dict(settings)
     if not settings:
         raise ValueError("settings must name at least one twin")
-    variant = next(v for v in VARIANTS if (v.algorithm, v.variant) == ("Pattern", "All Lines"))
-    sweep = Sweep(crop, condition, (0.0,), per_offset=max(n_frames, 2), seed=seed, variants=(variant,))
+    sweep_options = dict(sweep_options)
+    variants = sweep_options.pop("variants", VARIANTS)
+    variant = next(v for v in variants if (v.algorithm, v.variant) == ("Pattern", "All Lines"))
+    sweep = Sweep(crop, condition, (0.0,), per_offset=max(n_frames, 2), seed=seed, variants=(variant,),
+                  **sweep_options)
     twin, tint, ((_, pattern),) = _setup(sweep)
     k = int(np.argmin(np.abs(pattern.offsets_m)))
     if pattern.offsets_m[k] != 0.0:

@@ -11,11 +11,15 @@ tolerance, ok`` (claims are rows with ``table = "claim"``).
 The target is the paper's: 80 % of the non-suspect cells of Tables 1-3 and
 5-7 within tolerance, and every claim. Where the reproduction misses it, each
 counted cell outside tolerance and each failing claim is listed with its
-measured cause in ``data/paper/deviations.csv``, and the check holds the
-reproduction to that list: it exits 1 when a cell leaves tolerance that the
-list does not name, when a listed cell comes back within tolerance (so that
-the list stays true), or when a claim changes state; 0 when the reproduction
-is exactly as the list says; 2 on a bad option. It runs in CI (``.ci/run``).
+measured cause, one list per twin preset (:data:`DEVIATIONS`:
+``data/paper/deviations_paper.csv`` for the paper's twin, the reproduction,
+and ``data/paper/deviations_field.csv`` for the twin calibrated on real
+rows), and the check holds the reproduction to its list: it exits 1 when a
+cell leaves tolerance that the list does not name, when a listed cell comes
+back within tolerance (so that the list stays true), or when a claim changes
+state; 0 when the reproduction is exactly as the list says; 2 on a bad
+option. ``make check`` runs the paper preset and, beside it, the field
+preset, each held to its own list; it runs in CI (``.ci/run``).
 
 Tolerances: precision within max(8 mm, 35 % of the paper's value), r^2 within
 0.03, confidence within 0.12. Cells the transcription marks ``suspect``
@@ -59,7 +63,7 @@ from ..twin.field import PRESETS, paper_preset_values
 from .results import RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table, save_table
 from .variants import ORDER
 
-__all__ = ["TABLE_SPECS", "paper_sweeps", "preset_options", "presets_table", "cell_roles", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
+__all__ = ["TABLE_SPECS", "paper_sweeps", "preset_options", "preset_summaries", "preset_twin", "presets_table", "cell_roles", "summarize_tables", "reproduce_summary", "paper_layout", "compare_with_paper", "evaluate_claims",
            "check_report", "main", "PASS_FRACTION", "DEVIATIONS", "load_deviations",
            "compare_with_deviations"]
 
@@ -256,12 +260,14 @@ def check_report(summary: pd.DataFrame, split: pd.DataFrame | None = None) -> tu
     return report, verdict
 
 
-#: The counted cells and claims outside tolerance, each with its measured cause (see the module docstring).
-DEVIATIONS = Path(__file__).resolve().parents[2] / "data" / "paper" / "deviations.csv"
+#: Preset -> the counted cells and claims outside tolerance on that twin, each with its measured cause
+#: (see the module docstring).
+DEVIATIONS = {preset: Path(__file__).resolve().parents[2] / "data" / "paper" / f"deviations_{preset}.csv"
+              for preset in PRESETS}
 _DEVIATION_KEY = ["table", "algorithm", "variant", "condition", "metric"]
 
 
-def load_deviations(path=DEVIATIONS) -> pd.DataFrame:
+def load_deviations(path=DEVIATIONS["paper"]) -> pd.DataFrame:
     """The listed deviations: ``table, algorithm, variant, condition, metric, cause`` (a claim is a row with
     ``table = "claim"`` and its name in ``algorithm``); every row must give a cause, and no key may repeat."""
     table = read_text_table(path, _DEVIATION_KEY + ["cause"], "deviations list")
@@ -317,6 +323,23 @@ def preset_options(preset: str) -> dict:
     return case_options(preset_case(paper_preset_values()))
 
 
+def preset_summaries(*, per_offset: int = 50, step_m: float = 0.01, seed: int = 0, workers=None, progress=True,
+                     presets=("paper", "field")) -> dict:
+    """:func:`reproduce_summary` of Tables 1-8 on each twin preset: preset -> summary (the notebooks' tables)."""
+    return {preset: reproduce_summary(per_offset=per_offset, step_m=step_m, seed=seed, workers=workers,
+                                      progress=progress, **preset_options(preset))
+            for preset in presets}
+
+
+def preset_twin(crop: str, condition: str, preset: str = "paper", *, seed: int = 0):
+    """The :class:`~rowlib.twin.FieldTwin` that renders the frames of ``crop`` at ``condition`` (``"weed_5"``
+    ...) on a twin preset, as the tables' sweeps render them (its lens and drawn plant scale included)."""
+    from .sweeps import _setup
+
+    twin, _, _ = _setup(Sweep(crop, condition, (0.0,), per_offset=2, seed=seed, **preset_options(preset)))
+    return twin
+
+
 def presets_table(reports: dict) -> pd.DataFrame:
     """One row per cell and claim: the paper's value and each preset's (``reports``: preset -> report of
     :func:`check_report`), with whether each is within tolerance."""
@@ -329,42 +352,10 @@ def presets_table(reports: dict) -> pd.DataFrame:
     return out
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rowlib.study.check", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (paper: 50)")
-    parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (paper: 0.01)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    parser.add_argument("--out", default=str(RESULTS_DIR / "check"), help="folder of report.csv")
-    parser.add_argument("--deviations", default=str(DEVIATIONS),
-                        help="the listed deviations with their causes (default: data/paper/deviations.csv)")
-    parser.add_argument("--preset", choices=PRESETS, default="field",
-                        help="the twin: 'field' (calibrated on real rows, the default) or 'paper' (the paper's twin, "
-                             "identified on the calibration cells by make identify)")
-    parser.add_argument("--beside", choices=PRESETS, default=None,
-                        help="also reproduce the tables on this preset, as a report beside the check (it does not "
-                             "change the exit status), and write both to --presets-table")
-    parser.add_argument("--presets-table", default=str(TABLES_DIR / "twin_presets.csv"),
-                        help="where --beside writes the cells of both presets (default: "
-                             "results/tables/twin_presets.csv)")
-    args = parser.parse_args(argv)
-    try:   # every option checked before anything runs (exit status 1 means that the check failed)
-        options = preset_options(args.preset)
-        beside = None if args.beside is None else preset_options(args.beside)
-        paper_sweeps(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed, **options)
-        deviations = load_deviations(args.deviations)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    t0 = time.perf_counter()
-    summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
-                                workers=args.workers, progress=sys.stderr.isatty(), **options)
-    report, verdict = check_report(summary)
-    save_table(report, "report", folder=args.out, index=False)
-    save_table(summary, "summary", folder=args.out)
+def _print_verdict(preset, report, verdict, args, seconds) -> None:
     counted = report[(report["table"] != "claim")]
-    print(f"reproduction check on the {args.preset} preset: {len(counted)} cells, per-offset {args.per_offset}, "
-          f"step {args.step_m} m, {time.perf_counter() - t0:.0f} s")
+    print(f"reproduction check on the {preset} preset: {len(counted)} cells, per-offset {args.per_offset}, "
+          f"step {args.step_m} m, {seconds:.0f} s")
     for table, frac in sorted(verdict["per_table"].items(), key=lambda kv: int(kv[0])):
         print(f"  Table {table}: {frac:.0%} of the non-suspect cells within tolerance")
     print(f"  Tables 1-3, 5-7: {verdict['fraction_within_tolerance']:.0%} within tolerance "
@@ -374,28 +365,83 @@ def main(argv=None) -> int:
               f"({verdict[f'{role}_share']:.0%}) within tolerance")
     for claim in report[report["table"] == "claim"].itertuples():
         print(f"  claim {claim.algorithm}: {'holds' if claim.ok else 'FAILS'} ({claim.reason})")
-    print(f"report: {args.out}/report.csv")
-    print(f"target (80 % of the cells and every claim): {'reached' if verdict['passed'] else 'not reached'}")
-    if beside is not None:
-        other = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
-                                  workers=args.workers, progress=sys.stderr.isatty(), **beside)
-        other_report, other_verdict = check_report(other)
-        table = presets_table({args.preset: report, args.beside: other_report})
-        atomic_write(Path(args.presets_table),
-                     lambda p: table.to_csv(p, index=False, lineterminator="\n", float_format="%.6g"))
-        print(f"beside it, the {args.beside} preset (a report): calibration {other_verdict['calibration_share']:.0%}, "
-              f"held-out {other_verdict['held_out_share']:.0%}, {6 - other_verdict['claims_failed']} of 6 claims; "
-              f"{args.presets_table}")
+    print(f"  target (80 % of the cells and every claim): {'reached' if verdict['passed'] else 'not reached'}")
+
+
+def _held_to_list(preset, report, deviations, path, folder) -> bool:
+    """Print how the report differs from its list; True when it is exactly as the list says."""
     problems = compare_with_deviations(report, deviations)
-    save_table(problems, "deviation_problems", folder=args.out, index=False)
-    listed = len(deviations)
+    save_table(problems, "deviation_problems" if preset is None else f"deviation_problems_{preset}",
+               folder=folder, index=False)
     if problems.empty:
-        print(f"PASS: the reproduction is as {args.deviations} says ({listed} cells and claims listed with causes)")
-        return 0
+        print(f"  as listed: the reproduction is as {path} says ({len(deviations)} cells and claims listed with causes)")
+        return True
     for p in problems.itertuples(index=False):
         where = p.algorithm if p.table == "claim" else f"Table {p.table} {p.algorithm} {p.variant} {p.condition} {p.metric}"
         print(f"  {p.kind}: {where}: {p.detail}")
-    print(f"FAIL: {len(problems)} differences from {args.deviations} ({args.out}/deviation_problems.csv)")
+    print(f"  {len(problems)} differences from {path}")
+    return False
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rowlib.study.check", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (paper: 50)")
+    parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (paper: 0.01)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--out", default=str(RESULTS_DIR / "check"), help="folder of report.csv")
+    parser.add_argument("--preset", choices=PRESETS, default="paper",
+                        help="the twin: 'paper' (the paper's twin, identified on the calibration cells by make "
+                             "identify; the default) or 'field' (calibrated on real rows)")
+    parser.add_argument("--deviations", default=None,
+                        help="the listed deviations of --preset with their causes (default: "
+                             "data/paper/deviations_PRESET.csv)")
+    parser.add_argument("--beside", choices=PRESETS, default=None,
+                        help="also reproduce the tables on this preset, held to its own list "
+                             "(data/paper/deviations_PRESET.csv), and write both presets' cells to --presets-table")
+    parser.add_argument("--presets-table", default=str(TABLES_DIR / "twin_presets.csv"),
+                        help="where --beside writes the cells of both presets (default: "
+                             "results/tables/twin_presets.csv)")
+    args = parser.parse_args(argv)
+    try:   # every option checked before anything runs (exit status 1 means that the check failed)
+        if args.beside == args.preset:
+            raise ValueError(f"--beside must name the other preset, got --beside {args.beside} "
+                             f"with --preset {args.preset}")
+        runs = [(args.preset, preset_options(args.preset), args.deviations or DEVIATIONS[args.preset])]
+        if args.beside is not None:
+            runs.append((args.beside, preset_options(args.beside), DEVIATIONS[args.beside]))
+        paper_sweeps(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed, **runs[0][1])
+        lists = [load_deviations(path) for _, _, path in runs]
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    reports, exact = {}, []
+    for (preset, options, path), deviations in zip(runs, lists):
+        t0 = time.perf_counter()
+        summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
+                                    workers=args.workers, progress=sys.stderr.isatty(), **options)
+        report, verdict = check_report(summary)
+        first = preset == args.preset
+        # the first preset's files keep their names (report.csv, summary.csv); the other's carry its name
+        suffix = "" if first else f"_{preset}"
+        save_table(report, "report" + suffix, folder=args.out, index=False)
+        save_table(summary, "summary" + suffix, folder=args.out)
+        _print_verdict(preset, report, verdict, args, time.perf_counter() - t0)
+        exact.append(_held_to_list(None if first else preset, report, deviations, path, args.out))
+        reports[preset] = report
+    print(f"reports: {args.out}/report.csv" + (f", {args.out}/report_{args.beside}.csv" if args.beside else ""))
+    if args.beside is not None:
+        table = presets_table(reports)
+        atomic_write(Path(args.presets_table),
+                     lambda p: table.to_csv(p, index=False, lineterminator="\n", float_format="%.6g"))
+        print(f"both presets, cell by cell: {args.presets_table}")
+    if all(exact):
+        print("PASS: " + " and ".join(f"the {preset} preset" for preset, _, _ in runs)
+              + " reproduce the tables exactly as their lists of deviations say")
+        return 0
+    failed = [preset for (preset, _, _), ok in zip(runs, exact) if not ok]
+    print(f"FAIL: the {' and '.join(failed)} preset{'s differ from their lists' if len(failed) > 1 else ' differs from its list'} "
+          f"(deviation_problems*.csv in {args.out})")
     return 1
 
 

@@ -25,7 +25,15 @@ System identification, not tuning:
 - the held-out cells are read only by the report of the identified preset
   (``make check``), never while searching.
 
-``python -m rowlib.study.identify search|confirm|status`` (``make identify``).
+After the identification, :func:`diagnose` explains what it could not reach:
+one setting at a time moved across its range about the identified preset
+(every other setting kept), every counted cell of Tables 1-8 scored under each
+such what-if, and for each cell that the preset misses, the single changes
+that would bring it within tolerance (if any). It never changes the preset:
+it reads the held-out cells only to say why they fail, after the preset is
+written.
+
+``python -m rowlib.study.identify search|confirm|diagnose|status`` (``make identify``).
 """
 
 from __future__ import annotations
@@ -43,7 +51,7 @@ import pandas as pd
 from ..camera import PAPER_DIST, Camera
 from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_value, preset_twin_settings, \
     read_preset_file
-from .check import paper_sweeps, tolerance
+from .check import cell_roles, compare_with_paper, evaluate_claims, paper_sweeps, summarize_tables, tolerance
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import REPO_ROOT, RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table
@@ -53,7 +61,8 @@ from .whatif import Case, case_options
 __all__ = ["SPLIT", "ROLES", "load_split", "split_rule", "cells_of_role", "preset_space", "preset_case",
            "calibration_sweeps", "score_cells", "score_calibration", "evaluate", "run_search", "confirm",
            "SEARCH_TABLE", "SEARCH_DIR", "load_study", "search_history", "search_importances",
-           "write_preset_values", "identification_state", "main"]
+           "write_preset_values", "identification_state", "oat_cases", "diagnose", "OAT_TABLE", "OAT_CELLS",
+           "NEEDS_TABLE", "main"]
 
 #: The pre-registered split of the paper's counted cells (``table, crop, algorithm, variant, condition,
 #: metric, role``), committed before the first search.
@@ -65,6 +74,12 @@ _CELL = ["table", "crop", "algorithm", "variant", "condition", "metric"]
 SEARCH_TABLE = TABLES_DIR / "paper_twin_search.csv"
 #: The search's own storage (Optuna's journal) and the confirmation's rows, resumable.
 SEARCH_DIR = RESULTS_DIR / "identify"
+
+#: The diagnosis about the identified preset (:func:`diagnose`): one row per what-if, one row per cell and
+#: what-if, and what each cell that the preset misses would need.
+OAT_TABLE = TABLES_DIR / "paper_twin_oat.csv"
+OAT_CELLS = SEARCH_DIR / "oat_cells.csv"
+NEEDS_TABLE = TABLES_DIR / "paper_twin_cell_needs.csv"
 
 #: The calibration conditions: the sweeps a trial runs.
 CALIBRATION_CONDITIONS = ("weed_5", "weed_60")
@@ -401,6 +416,116 @@ def write_preset_values(values: dict, path=None) -> None:
     atomic_write(path, lambda p: table.to_csv(p, index=False, lineterminator="\n"))
 
 
+# ---------------------------------------------------------------------- the diagnosis
+def oat_cases(values: dict, space=None, points: int = 4) -> list:
+    """The one-at-a-time what-ifs about ``values``: ``(setting, value, values)`` triples, the preset first.
+
+    A float setting takes ``points`` values evenly spread over its range, a
+    categorical one each of its other choices; every other setting keeps its
+    value in ``values``.
+    """
+    space = preset_space() if space is None else space
+    if points < 2:
+        raise ValueError(f"points must be at least 2 (the two ends of each range), got points={points}")
+    cases = [("preset", "", dict(values))]
+    for row in space:
+        name = row["name"]
+        if row["kind"] == "float":
+            grid = [float(v) for v in np.linspace(float(row["low"]), float(row["high"]), points)]
+        else:
+            grid = [parse_preset_value(row, c) for c in row["choices"].split(";")]
+        for value in grid:
+            if value != values[name]:
+                cases.append((name, str(value), dict(values) | {name: value}))
+    return cases
+
+
+def _case_cells(summary: pd.DataFrame, split: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The counted cells (with role) and the claims of one what-if's summary."""
+    cells = compare_with_paper(summary)
+    cells["role"] = cell_roles(cells, split)
+    return cells[cells["role"] != "uncounted"].reset_index(drop=True), evaluate_claims(summary)
+
+
+def diagnose(*, points: int = 4, per_offset: int = 6, step_m: float = 0.04, seed: int = 0, workers=None,
+             values: dict | None = None, progress: bool = True, write: bool = True) -> tuple:
+    """Why the identified preset misses the cells it misses: one setting at a time about it.
+
+    Every what-if of :func:`oat_cases` runs the sweeps of Tables 1-8 (at the
+    search's reduced size by default) through one pool; the sweeps' task
+    cache makes an interrupted diagnosis resume where it stopped. Nothing is
+    chosen here: the preset stays as :func:`confirm` wrote it.
+
+    Returns
+    -------
+    cases : DataFrame
+        One row per what-if (``setting, value``; the preset first, with
+        ``setting="preset"``): calibration and held-out cells within
+        tolerance, the claims that hold, and the maize 5 % weeds Pattern/All
+        Lines precision and confidence. Written to :data:`OAT_TABLE`.
+    needs : DataFrame
+        One row per counted cell outside tolerance under the preset: its
+        role, the paper's value, the preset's, its normalised error
+        (|ours - paper| / tolerance), ``passes_with`` (the single changes
+        under which it is within tolerance, ``setting=value`` joined by
+        ``;``, empty when none) and the change that comes closest with its
+        error. Written to :data:`NEEDS_TABLE`; every cell of every what-if
+        goes to :data:`OAT_CELLS`.
+    """
+    values = paper_preset_values() if values is None else dict(values)
+    cases = oat_cases(values, points=points)
+    split = load_split()
+    plans = [paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, **case_options(preset_case(v)))
+             for _, _, v in cases]
+    frames = run_sweep_groups(plans, workers=workers, progress=progress)
+    case_rows, cell_rows = [], []
+    for (setting, value, _), rows in zip(cases, frames):
+        summary = summarize_tables(rows)
+        cells, claims = _case_cells(summary, split)
+        cells.insert(0, "value", value)
+        cells.insert(0, "setting", setting)
+        cell_rows.append(cells)
+        key = ("maize", "weed_5", "Pattern", "All Lines")
+        row = dict(setting=setting, value=value)
+        for role in ROLES:
+            of_role = cells[cells["role"] == role]
+            row[f"{role}_within"] = int(of_role["ok"].sum())
+            row[f"{role}_cells"] = int(len(of_role))
+        row["claims_held"] = int(claims["ok"].sum())
+        row["claims_failing"] = ";".join(claims.loc[~claims["ok"], "algorithm"])
+        row["maize_weed5_pattern_all_precision_mm"] = float(summary.loc[key, "precision_mm"])
+        row["maize_weed5_pattern_all_confidence"] = float(summary.loc[key, "confidence"])
+        case_rows.append(row)
+    table = pd.DataFrame(case_rows)
+    cells = pd.concat(cell_rows, ignore_index=True)
+    cells["norm_error"] = (cells["reproduced"] - cells["paper"]).abs() / cells["tolerance"]
+    needs = _cell_needs(cells)
+    if write:
+        for path, frame in ((OAT_TABLE, table), (NEEDS_TABLE, needs),
+                            (OAT_CELLS, cells[["setting", "value", *_CELL, "role", "paper", "reproduced", "ok"]])):
+            atomic_write(Path(path), lambda p, f=frame: f.to_csv(p, index=False, lineterminator="\n",
+                                                                 float_format="%.6g"))
+    return table, needs
+
+
+def _cell_needs(cells: pd.DataFrame) -> pd.DataFrame:
+    """For each counted cell that the preset misses: the single changes that bring it within tolerance."""
+    base = cells[cells["setting"] == "preset"].set_index(_CELL)
+    others = cells[cells["setting"] != "preset"]
+    rows = []
+    for key, cell in base[~base["ok"].astype(bool)].iterrows():
+        alt = others[(others[_CELL] == pd.Series(key, index=_CELL)).all(axis=1)]
+        passing = alt[alt["ok"].astype(bool)]
+        errors = alt["norm_error"].fillna(np.inf)
+        best = alt.loc[errors.idxmin()] if len(alt) and np.isfinite(errors.min()) else None
+        rows.append(dict(zip(_CELL, key)) | dict(
+            role=cell["role"], paper=cell["paper"], preset=cell["reproduced"], norm_error=cell["norm_error"],
+            passes_with=";".join(f"{s}={v}" for s, v in zip(passing["setting"], passing["value"])),
+            closest=None if best is None else f"{best['setting']}={best['value']}",
+            closest_norm_error=np.nan if best is None else best["norm_error"]))
+    return pd.DataFrame(rows)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.study.identify", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -412,6 +537,12 @@ def main(argv=None) -> int:
     c = sub.add_parser("confirm", help="the best trials at the check's size; the best becomes the preset")
     c.add_argument("--top", type=int, default=5)
     c.add_argument("--workers", type=int, default=None)
+    d = sub.add_parser("diagnose", help="one setting at a time about the identified preset: what each cell it "
+                                        "misses would need (results/tables/paper_twin_cell_needs.csv)")
+    d.add_argument("--points", type=int, default=4, help="values of each float setting over its range (default 4)")
+    d.add_argument("--per-offset", type=int, default=6, help="frames per displacement (default 6, the search's)")
+    d.add_argument("--step-m", type=float, default=0.04, help="displacement step, metres (default 0.04, the search's)")
+    d.add_argument("--workers", type=int, default=None)
     sub.add_parser("status", help="how far the search is")
     args = parser.parse_args(argv)
     if args.command == "search":
@@ -427,6 +558,16 @@ def main(argv=None) -> int:
         result = confirm(args.top, workers=args.workers)
         print(result[["trial", "n_within", "n_cells", "share", "mean_norm_error"]].to_string(index=False))
         print(f"preset written: {PAPER_PRESET_FILE}")
+        return 0
+    if args.command == "diagnose":
+        if args.points < 2 or args.per_offset < 2 or not args.step_m > 0:
+            parser.error("--points must be >= 2, --per-offset >= 2 and --step-m > 0")
+        table, needs = diagnose(points=args.points, per_offset=args.per_offset, step_m=args.step_m,
+                                workers=args.workers)
+        print(table[["setting", "value", "calibration_within", "held_out_within", "claims_held"]].to_string(index=False))
+        reachable = (needs["passes_with"] != "").sum()
+        print(f"{len(needs)} counted cells outside tolerance under the preset; {reachable} of them come within it "
+              f"under one single change; {NEEDS_TABLE}")
         return 0
     if not SEARCH_TABLE.is_file():
         print("no search yet")

@@ -62,15 +62,22 @@ DESCRIPTIONS = [
     ("tables/twin_row_calibration_stage.csv", "02_digital_twin",
      "how the calibration's verdict moves with the growth-stage window (all photographs, x1.25, x1.5)"),
     ("tables/twin_row_width.csv", "02_digital_twin", "the band the twin's rows cover, the templates' width"),
-    ("tables/response_wide_range.csv", "04_response", "estimate against true offset over a wide range, every method"),
+    ("tables/twin_presets_drawn.csv", "02_digital_twin",
+     "the share of the frame the crop and the weeds cover on each preset, crop and weed level"),
+    ("tables/response_wide_range.csv", "04_response",
+     "estimate against true offset over a wide range, every method, on the paper and the field preset"),
     ("tables/summary_accuracy_confidence.csv", "05_accuracy",
-     "precision, r², MAE, bias and mean confidence of every crop, condition and method (Tables 1-8's source)"),
+     "precision, r², MAE, bias and mean confidence of every crop, condition and method on the paper preset "
+     "(Tables 1-8's source)"),
+    ("tables/summary_accuracy_confidence_field.csv", "05_accuracy", "the same on the field preset, beside it"),
     ("tables/comparison_with_paper.csv", "05_accuracy",
-     "Tables 1-8 cell by cell: the paper's value, ours, tolerance, within tolerance, suspect"),
-    ("tables/table01_maize_weeds.csv", "05_accuracy", "Table 1: maize, varying weeds, precision and r²"),
-    ("tables/table02_maize_missing.csv", "05_accuracy", "Table 2: maize, missing plants, precision and r²"),
-    ("tables/table03_soybean_weeds.csv", "05_accuracy", "Table 3: soybean, varying weeds, precision and r²"),
-    ("tables/table04_soybean_missing.csv", "05_accuracy", "Table 4: soybean, missing plants, precision and r²"),
+     "Tables 1-8 cell by cell on both presets: the paper's value, ours, tolerance, within tolerance, suspect, "
+     "role in the split"),
+    ("tables/table01_maize_weeds.csv", "05_accuracy", "Table 1 (paper preset): maize, varying weeds, precision and r²"),
+    ("tables/table02_maize_missing.csv", "05_accuracy", "Table 2 (paper preset): maize, missing plants, precision and r²"),
+    ("tables/table03_soybean_weeds.csv", "05_accuracy", "Table 3 (paper preset): soybean, varying weeds, precision and r²"),
+    ("tables/table04_soybean_missing.csv", "05_accuracy",
+     "Table 4 (paper preset): soybean, missing plants, precision and r²"),
     ("tables/side_median_filter.csv", "05_accuracy", "section 3.2: the 7x7 median filter (and dilation) on and off"),
     ("tables/side_resolution.csv", "05_accuracy", "section 3.2: the methods at 240x320, 480x640 and 600x800"),
     ("tables/beyond_wrong_plant_size.csv", "05_accuracy", "beyond the paper: templates built for a wrong plant size"),
@@ -80,12 +87,18 @@ DESCRIPTIONS = [
      "issue 29's rule for Guidance's default plant size: nominal against auto on twin sweeps, the samples, CRBD, and the cost"),
     ("tables/beyond_yaw_sensitivity.csv", "05_accuracy",
      "beyond the paper: how each method's estimate follows the rows' yaw"),
-    ("tables/table05_confidence_maize_weeds.csv", "06_confidence", "Table 5: maize, varying weeds, mean confidence"),
-    ("tables/table06_confidence_maize_missing.csv", "06_confidence", "Table 6: maize, missing plants, mean confidence"),
-    ("tables/table07_confidence_soybean_weeds.csv", "06_confidence", "Table 7: soybean, varying weeds, mean confidence"),
+    ("tables/table05_confidence_maize_weeds.csv", "06_confidence",
+     "Table 5 (paper preset): maize, varying weeds, mean confidence"),
+    ("tables/table06_confidence_maize_missing.csv", "06_confidence",
+     "Table 6 (paper preset): maize, missing plants, mean confidence"),
+    ("tables/table07_confidence_soybean_weeds.csv", "06_confidence",
+     "Table 7 (paper preset): soybean, varying weeds, mean confidence"),
     ("tables/table08_confidence_soybean_missing.csv", "06_confidence",
-     "Table 8: soybean, missing plants, mean confidence"),
-    ("tables/confidence_thresholds.csv", "06_confidence", "section 3.3: the rejection threshold of each method"),
+     "Table 8 (paper preset): soybean, missing plants, mean confidence"),
+    ("tables/confidence_thresholds.csv", "06_confidence",
+     "the rejection threshold of each method on the field preset, the one applied to real photographs"),
+    ("tables/confidence_thresholds_paper.csv", "06_confidence",
+     "section 3.3: the rejection threshold of each method on the paper preset"),
     ("tables/table09_timing_long.csv", "07_timing", "Table 9's timings, one row per size, method and implementation"),
     ("tables/table09_timing.csv", "07_timing", "Table 9: time per frame in the paper's layout"),
     ("tables/table09_speedup.csv", "07_timing", "Table 9: the fast path's speed-up over the reference"),
@@ -121,6 +134,13 @@ DESCRIPTIONS = [
      "every trial of the paper twin's search: its 14 settings and its calibration cells within tolerance"),
     ("identify/search.journal", "make identify", "the search's Optuna journal (make identify resumes from it)"),
     ("identify/confirm.csv", "make identify", "the search's best trials re-run at the check's size on the calibration cells"),
+    ("tables/paper_twin_oat.csv", "make identify (diagnose)",
+     "one setting at a time about the identified preset: calibration and held-out cells within tolerance, claims"),
+    ("tables/paper_twin_cell_needs.csv", "make identify (diagnose)",
+     "each counted cell the paper preset misses: the single changes that bring it within tolerance, the closest"),
+    ("identify/oat_cells.csv", "make identify (diagnose)", "every counted cell under every one-at-a-time what-if"),
+    ("tables/paper_twin_confidence.csv", "make whatif (09_open_choices)",
+     "the pattern method's confidence on the paper preset against the most Eq. (2) gives with its templates"),
     ("tables/twin_presets.csv", "make check",
      "every cell of Tables 1-8: the paper's value, the paper preset's and the field preset's, with the cell's role"),
     ("tables/closed_loop_tracking.csv", "10_closed_loop", "section 3.6: tools' RMS error by crop, weeds, missing, variant"),
@@ -144,6 +164,9 @@ DESCRIPTIONS = [
     ("figures/beyond_plant_size_auto.png", "05_accuracy",
      "beyond the paper: precision and bias of the three templates against the plants' size"),
     ("figures/fig1[01]_weeds_*.png", "02_digital_twin", "Figs. 10-11: twin frames at every weed level"),
+    ("figures/fig10b_twin_presets.png", "02_digital_twin",
+     "frames of the field and the paper preset at every weed level, both crops"),
+    ("figures/twin_presets_beside_crbd_real.png", "02_digital_twin", "the same frames beside CRBD photographs"),
     ("figures/fig12_missing.png", "02_digital_twin", "Fig. 12: twin frames with missing plants"),
     ("figures/fig13_geometry.png", "02_digital_twin", "Fig. 13: the camera geometry and displacements"),
     ("figures/twin_plant_models.png", "02_digital_twin", "the twin's three plant models and their bird's-eye views"),
@@ -190,6 +213,7 @@ MIRRORS = {"09_open_choices/": ("09_open_choices", "tables/")}
 #: Outputs that show CRBD photographs: never committed (.gitignore), always listed.
 NOT_COMMITTED = [
     "figures/fig01_segmentation_real.png",
+    "figures/twin_presets_beside_crbd_real.png",
     "notebooks/01_segmentation.ipynb",
     "notebooks/08_real_images.ipynb",
     "08_real_images/fig1_overlays.png",
@@ -309,10 +333,17 @@ def standing(results_dir) -> str:
     comp = pd.read_csv(comp_path, dtype={"table": str})
     comp = comp[comp["table"] != "claim"]
     comp["n"] = comp["table"].astype(int)
+    field = None
+    if "preset" in comp.columns:     # notebook 05 runs the paper preset (the reproduction) and the field preset
+        field = comp[comp["preset"] == "field"]
+        comp = comp[comp["preset"] == "paper"]
     counted = comp[comp["n"].isin(COUNTED_TABLES) & ~comp["suspect"].astype(bool)]
     ok = counted["ok"].astype(bool)
     counted_names = ", ".join(str(t) for t in COUNTED_TABLES)
-    out = ["From `tables/comparison_with_paper.csv` (notebook 05), with the tolerances of `rowlib.study.check`:",
+    out = [] if field is None else [
+        "On the paper preset, our model of the paper's own twin (its `weed_5` and `weed_60` columns of Tables 1, 3,",
+        "5 and 7 were fitted by `make identify`; the other cells are held out), at the paper's full size."]
+    out += ["From `tables/comparison_with_paper.csv` (notebook 05), with the tolerances of `rowlib.study.check`:",
            "precision within max(8 mm, 35 %), r² within 0.03, confidence within 0.12. Cells the transcription",
            "marks suspect (the paper's own copy errors) are not counted. The bar, as for `make check`:",
            f"{100 * PASS_FRACTION:.0f} % of the non-suspect cells of Tables {counted_names} within tolerance, and "
@@ -330,6 +361,17 @@ def standing(results_dir) -> str:
         out.append(f"| {n} | {crop} | {series} | {', '.join(metrics)} | {'yes' if n in COUNTED_TABLES else 'no'} | "
                    f"{_pct(int(fair['ok'].astype(bool).sum()), len(fair))} | {int(g['suspect'].astype(bool).sum())} |")
     out.append("")
+    if "role" in comp.columns:
+        for role in ("calibration", "held_out"):
+            of_role = comp[comp["role"] == role]
+            if len(of_role):
+                out.append(f"- {role.replace('_', '-')} cells (the split's, Tables 1-8): "
+                           f"{_pct(int(of_role['ok'].astype(bool).sum()), len(of_role))} within tolerance")
+        out.append("")
+    if field is not None:
+        fair = field[field["n"].isin(COUNTED_TABLES) & ~field["suspect"].astype(bool)]
+        out += [f"On the field preset (the twin calibrated on real rows), beside it: "
+                f"{_pct(int(fair['ok'].astype(bool).sum()), len(fair))} of the same cells within tolerance.", ""]
     summary_path = tables / "summary_accuracy_confidence.csv"
     if not summary_path.is_file():
         out.append("The claims need `tables/summary_accuracy_confidence.csv` (notebook 05), which is missing.")
