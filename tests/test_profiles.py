@@ -71,6 +71,7 @@ def test_row_fill_counts_the_lines_whose_row_line_is_half_covered():
         row_fill(mask.astype(np.uint8), phase)
 
 
+@pytest.mark.skipif(crbd.available() is None, reason=f"needs the CRBD tuning split: {crbd.missing_reason()}")
 def test_row_calibration_holds_the_twin_against_crbd():
     table = row_calibration(n_frames=8, plants=("flat", "standing"))
     band = table.loc["CRBD band"]
