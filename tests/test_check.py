@@ -203,3 +203,27 @@ def test_presets_table_puts_the_presets_side_by_side():
                 & (table["metric"] == "precision_mm")].iloc[0]
     assert row["paper"] == row["paper_preset"] == 18.0 and row["field_preset"] == 54.0
     assert row["paper_ok"] and not row["field_ok"] and row["role"] == "calibration"
+
+
+def test_the_check_holds_each_preset_to_its_own_list(tmp_path, capsys):
+    # a tiny run: both presets differ from their lists (which are of the check's size), and each is named
+    args = ["--per-offset", "2", "--step-m", "0.1", "--workers", "1", "--out", str(tmp_path / "check"),
+            "--presets-table", str(tmp_path / "presets.csv")]
+    assert check_main(args + ["--preset", "paper", "--beside", "field"]) == 1
+    out = capsys.readouterr().out
+    assert "reproduction check on the paper preset" in out and "reproduction check on the field preset" in out
+    assert "FAIL: the paper and field presets differ from their lists" in out
+    files = sorted(p.name for p in (tmp_path / "check").iterdir())
+    assert {"report.csv", "report_field.csv", "deviation_problems.csv", "deviation_problems_field.csv"} <= set(files)
+    table = pd.read_csv(tmp_path / "presets.csv")
+    assert {"paper_preset", "paper_ok", "field_preset", "field_ok", "role"} <= set(table.columns)
+    # a list that says exactly what the tiny run gives makes the preset pass
+    report = pd.read_csv(tmp_path / "check" / "report_field.csv", dtype=str, keep_default_na=False)
+    cells = report[report["table"] != "claim"]
+    counted = cells[cells["table"].astype(int).isin(COUNTED_TABLES) & (cells["suspect"] != "True")]
+    failing = pd.concat([counted[counted["ok"] != "True"],
+                         report[(report["table"] == "claim") & (report["ok"] != "True")]])
+    exact = failing[["table", "algorithm", "variant", "condition", "metric"]].assign(cause="measured in this test")
+    exact.to_csv(tmp_path / "exact.csv", index=False)
+    assert check_main(args + ["--preset", "field", "--deviations", str(tmp_path / "exact.csv")]) == 0
+    assert "PASS: the tables on the field preset are exactly as its list of deviations says" in capsys.readouterr().out

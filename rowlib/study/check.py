@@ -436,8 +436,11 @@ def main(argv=None) -> int:
                      lambda p: table.to_csv(p, index=False, lineterminator="\n", float_format="%.6g"))
         print(f"both presets, cell by cell: {args.presets_table}")
     if all(exact):
-        print("PASS: " + " and ".join(f"the {preset} preset" for preset, _, _ in runs)
-              + " reproduce the tables exactly as their lists of deviations say")
+        names = " and ".join(preset for preset, _, _ in runs)
+        if len(runs) == 1:
+            print(f"PASS: the tables on the {names} preset are exactly as its list of deviations says")
+        else:
+            print(f"PASS: the tables on the {names} presets are exactly as their lists of deviations say")
         return 0
     failed = [preset for (preset, _, _), ok in zip(runs, exact) if not ok]
     print(f"FAIL: the {' and '.join(failed)} preset{'s differ from their lists' if len(failed) > 1 else ' differs from its list'} "
