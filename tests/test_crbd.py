@@ -667,6 +667,47 @@ def test_the_papers_methods_on_a_calibrated_photograph_find_its_yawed_rows(yawed
         crbd.predict_with_method(rgb, "single", lines=20)
 
 
+def test_a_mount_the_method_cannot_build_on_is_refused_not_a_crash(yawed_photos, monkeypatch):
+    # 11 of the 500 twin scenes of make scenes calibrate to a camera below the maize plants, or to an image
+    # whose bottom sees no ground: the method's own check used to end crbd predict with an internal error
+    from rowlib import Camera
+    from rowlib.study.crbd import predictors
+
+    real = predictors._ALGORITHMS["pattern"]
+    paper = Camera.paper().height_m
+
+    def picky(camera, crop, **options):
+        if camera.height_m != paper:
+            raise ValueError(f"plant_height_m must be in [0, camera height {camera.height_m} m), got 0.5")
+        return real(camera, crop, **options)
+
+    monkeypatch.setitem(predictors._ALGORITHMS, "pattern", picky)
+    rgb, _ = yawed_photos[0]
+    pred = crbd.predict_with_method(rgb, "pattern")
+    assert pred.mount.status.startswith("impossible geometry: plant_height_m must be in")
+    assert pred.confidence == 0.0 and pred.camera.height_m == paper
+    assert pred.rows_x.shape == (240, 3) and np.isfinite(pred.rows_x).all()
+
+
+def test_the_halves_agreement_is_eq2_lowered_by_the_halves_offsets(yawed_photos, monkeypatch):
+    import dataclasses
+
+    from rowlib.measurement import Measurement
+    from rowlib.study.crbd import compare
+
+    rgb, _ = yawed_photos[0]
+    pred = crbd.predict_with_method(rgb, "pattern")
+    value = compare.halves_agreement(pred, crbd.NOMINAL_CROP)
+    assert 0.0 < value <= pred.confidence
+    assert compare.halves_agreement(dataclasses.replace(pred, measurement=Measurement(0.0, 0.0)),
+                                    crbd.NOMINAL_CROP) == 0.0
+    # halves whose offsets are half a row spacing apart agree not at all
+    offsets = iter([0.0, crbd.NOMINAL_CROP.row_spacing_m / 2])
+    monkeypatch.setattr("rowlib.pattern.PatternMatcher.measure",
+                        lambda self, mask: Measurement(next(offsets), 0.5))
+    assert compare.halves_agreement(pred, crbd.NOMINAL_CROP) == 0.0
+
+
 def test_predict_method_writes_rows_and_confidences_and_selfcal_removes_them(tmp_path, yawed_photos, capsys):
     import cv2
 

@@ -76,6 +76,17 @@ def _cmd_score(args) -> int:
     return 2 if report.problems or not numbers else 0
 
 
+def _cmd_confidence(args) -> int:
+    from .compare import confidence_candidates, confidence_rho
+
+    for root in args.roots:
+        table = confidence_candidates(root)
+        rho = confidence_rho(table)
+        print(f"{root}: {len(table)} photographs, mean CRDA {table['crda'].mean():.3f}; Spearman's rho with CRDA: "
+              + ", ".join(f"{name} {value:.4f}" for name, value in rho.items()))
+    return 0
+
+
 def main(argv=None) -> int:
     """Command line: ``predict IMAGES_DIR OUT_DIR`` and ``score PRED_DIR GT_DIR``.
 
@@ -127,6 +138,15 @@ def main(argv=None) -> int:
                    help="when some files have no partner, score the pairs that exist (the missing files are "
                    "still listed on stderr, the exit status stays 0)")
     s.set_defaults(func=_cmd_score)
+    c = sub.add_parser("confidence", help="Pattern/All Lines: Spearman's rho of CRDA with Eq. (2) and with the "
+                       "halves' agreement (issue 28's pre-registered comparison)",
+                       description="For each ROOT (a folder with Images/ and GT/ in CRBD's format, e.g. CRBD's "
+                       "split or the twin scenes of make scenes), run the pattern method on every photograph's "
+                       "calibrated camera and print Spearman's rho between CRDA and two confidences: Eq. (2), and "
+                       "Eq. (2) times the agreement of the offsets of the image's two halves "
+                       "(rowlib.study.crbd.compare.halves_agreement).")
+    c.add_argument("roots", nargs="+", help="folders with Images/ and GT/")
+    c.set_defaults(func=_cmd_confidence)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -21,7 +21,8 @@ from ..results import TABLES_DIR
 from .files import crda, ground_truth_path, list_images, read_ground_truth, read_image
 from .predictors import _package
 
-__all__ = ["METHOD_VARIANTS", "K_FOLDS", "compare_methods", "method_summary"]
+__all__ = ["METHOD_VARIANTS", "K_FOLDS", "compare_methods", "method_summary", "halves_agreement",
+           "confidence_candidates", "confidence_rho"]
 
 #: The methods compared: label -> (method of :func:`predict_files`, lines, the notebook-06 row of its
 #: threshold as (algorithm, variant) of confidence_thresholds.csv; None for the self-calibrating method).
@@ -143,3 +144,57 @@ def method_summary(per_image, *, tables_dir=None):
             oof_spearman_rho=float(np.mean(fold_rho)) if fold_rho else np.nan,
         ))
     return pd.DataFrame(rows).set_index("method")
+
+
+# ---------------------------------------------------------------------- a confidence that sees curvature
+def halves_agreement(pred, crop) -> float:
+    """Eq. (2) of a pattern prediction times the agreement of the offsets of the image's two halves (beyond the paper).
+
+    The pattern method measures the mask it read (``pred.mask``, on
+    ``pred.camera``) twice more, once with its lower half blanked and once
+    with its upper half blanked; with ``d`` the two offsets' difference over
+    half a row spacing (the most two offsets can differ in a periodic
+    pattern), the result is ``confidence * max(0, 1 - d)``: curved or yawed
+    rows, which CRDA penalises, move the halves apart. No free parameter.
+    """
+    from ...pattern import PatternMatcher
+
+    if pred.confidence == 0.0:
+        return 0.0
+    matcher = PatternMatcher(pred.camera, crop)
+    h = pred.mask.shape[0] // 2
+    upper, lower = pred.mask.copy(), pred.mask.copy()
+    upper[h:] = False
+    lower[:h] = False
+    o_up, o_low = matcher.measure(upper).offset_m, matcher.measure(lower).offset_m
+    if not (np.isfinite(o_up) and np.isfinite(o_low)):
+        return 0.0
+    d = abs(o_up - o_low) / (crop.row_spacing_m / 2)
+    return float(pred.confidence * max(0.0, 1.0 - d))
+
+
+def confidence_candidates(root, *, progress=None):
+    """Pattern/All Lines on every photograph of ``root`` (``Images/`` and ``GT/``): CRDA, Eq. (2) and
+    :func:`halves_agreement` per image (``image, crda, eq2, agreement``), for the pre-registered choice
+    between the two on the twin scenes of ``make scenes`` (issue 28); a photograph the method gives no
+    result for scores CRDA 0 and confidence 0, as its missing result would."""
+    import pandas as pd
+
+    pkg = _package()
+    images = list_images(f"{root}/Images")
+    rows = []
+    for n, path in (progress or (lambda x: x))(sorted(images.items())):
+        rgb = read_image(path)
+        gt = read_ground_truth(ground_truth_path(f"{root}/GT", n), height_px=rgb.shape[0])
+        pred = pkg.predict_with_method(rgb, "pattern")
+        rows.append(dict(image=n, crda=crda(pred.rows_x, gt), eq2=pred.confidence,
+                         agreement=halves_agreement(pred, pkg.NOMINAL_CROP)))
+    return pd.DataFrame(rows)
+
+
+
+def confidence_rho(table) -> dict:
+    """Spearman's rho between CRDA and each candidate confidence of a :func:`confidence_candidates` table."""
+    from scipy.stats import spearmanr
+
+    return {c: float(spearmanr(table[c], table["crda"]).statistic) for c in ("eq2", "agreement")}

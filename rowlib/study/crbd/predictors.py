@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -189,12 +189,16 @@ class MethodPrediction:
         The photograph's calibration (its status says whether it was refused).
     camera : Camera
         The camera the method ran on (looking along the rows, ideal lens).
+    mask : (H, W) bool ndarray
+        The plant mask the method read (turned along the rows when the
+        calibration was used).
     """
 
     rows_x: np.ndarray
     measurement: Measurement
     mount: object
     camera: Camera
+    mask: np.ndarray
 
     @property
     def confidence(self) -> float:
@@ -235,8 +239,10 @@ def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop 
     no yaw or roll), and the method run on it; the best template's straight
     rows are taken back into the photograph. When the calibration refuses
     the photograph but still gives a possible geometry, that geometry is
-    used; otherwise the paper's camera, ideal lens. Either way the
-    confidence is 0.
+    used; otherwise the paper's camera, ideal lens. A geometry the method
+    itself cannot build on (a camera below the crop's plants, an image whose
+    bottom sees no ground) is refused too (the mount's status says why) and
+    the paper's camera is used. In every such case the confidence is 0.
 
     Parameters
     ----------
@@ -266,16 +272,25 @@ def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop 
     optics = Camera(1.0, 45.0, NOMINAL_FOV_DEG, rgb.shape[:2])
     frame = mount.fit_frame(mask, optics, crop.row_spacing_m)
     (t_lo, t_hi), (h_lo, h_hi) = mount.TILT_RANGE_DEG, mount.HEIGHT_RANGE_M
+    options = {"lines": lines, "plant_size": plant_size} if method == "pattern" else {}
+    algorithm = None
     if frame.lines and t_lo <= frame.tilt_deg <= t_hi and h_lo <= frame.height_m <= h_hi:
         camera = Camera(frame.height_m, frame.tilt_deg, NOMINAL_FOV_DEG, rgb.shape[:2])
-        mask, R = mount.align_to_rows(mask, frame, camera)
-    else:
+        try:
+            algorithm = _ALGORITHMS[method](camera, crop, **options)
+        except ValueError as exc:
+            # a mount the calibration allows but the method cannot build on (a camera below the crop's
+            # plants, an image whose bottom sees no ground): refused, as a geometry no row vouches for
+            frame = replace(frame, status=f"impossible geometry: {exc}")
+        else:
+            mask, R = mount.align_to_rows(mask, frame, camera)
+    if algorithm is None:
         camera, R = Camera.paper(distorted=False).resized(rgb.shape[:2]), None
-    options = {"lines": lines, "plant_size": plant_size} if method == "pattern" else {}
-    m = _ALGORITHMS[method](camera, crop, **options).measure(mask)
+        algorithm = _ALGORITHMS[method](camera, crop, **options)
+    m = algorithm.measure(mask)
     if frame.status != "used":
         m = Measurement(m.offset_m, 0.0)
-    return MethodPrediction(_template_rows(camera, crop, m.offset_m, R, rgb.shape[0]), m, frame, camera)
+    return MethodPrediction(_template_rows(camera, crop, m.offset_m, R, rgb.shape[0]), m, frame, camera, mask)
 
 
 def _check_plant_size(plant_size, method: str) -> None:
