@@ -368,11 +368,11 @@ def _print_verdict(preset, report, verdict, args, seconds) -> None:
     print(f"  target (80 % of the cells and every claim): {'reached' if verdict['passed'] else 'not reached'}")
 
 
-def _held_to_list(preset, report, deviations, path, folder) -> bool:
-    """Print how the report differs from its list; True when it is exactly as the list says."""
+def _held_to_list(report, deviations, path, folder, suffix) -> bool:
+    """Print how the report differs from its list (saved as ``deviation_problems<suffix>.csv``); True when
+    it is exactly as the list says."""
     problems = compare_with_deviations(report, deviations)
-    save_table(problems, "deviation_problems" if preset is None else f"deviation_problems_{preset}",
-               folder=folder, index=False)
+    save_table(problems, "deviation_problems" + suffix, folder=folder, index=False)
     if problems.empty:
         print(f"  as listed: the reproduction is as {path} says ({len(deviations)} cells and claims listed with causes)")
         return True
@@ -421,13 +421,12 @@ def main(argv=None) -> int:
         summary = reproduce_summary(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed,
                                     workers=args.workers, progress=sys.stderr.isatty(), **options)
         report, verdict = check_report(summary)
-        first = preset == args.preset
         # the first preset's files keep their names (report.csv, summary.csv); the other's carry its name
-        suffix = "" if first else f"_{preset}"
+        suffix = "" if preset == args.preset else f"_{preset}"
         save_table(report, "report" + suffix, folder=args.out, index=False)
         save_table(summary, "summary" + suffix, folder=args.out)
         _print_verdict(preset, report, verdict, args, time.perf_counter() - t0)
-        exact.append(_held_to_list(None if first else preset, report, deviations, path, args.out))
+        exact.append(_held_to_list(report, deviations, path, args.out, suffix))
         reports[preset] = report
     print(f"reports: {args.out}/report.csv" + (f", {args.out}/report_{args.beside}.csv" if args.beside else ""))
     if args.beside is not None:

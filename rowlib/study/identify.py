@@ -51,7 +51,7 @@ import pandas as pd
 from ..camera import PAPER_DIST, Camera
 from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_value, preset_twin_settings, \
     read_preset_file
-from .check import cell_roles, compare_with_paper, evaluate_claims, paper_sweeps, summarize_tables, tolerance
+from .check import check_report, paper_sweeps, summarize_tables, tolerance
 from .metrics import summarize
 from .paper import load_paper_tables
 from .results import REPO_ROOT, RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table
@@ -440,13 +440,6 @@ def oat_cases(values: dict, space=None, points: int = 4) -> list:
     return cases
 
 
-def _case_cells(summary: pd.DataFrame, split: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The counted cells (with role) and the claims of one what-if's summary."""
-    cells = compare_with_paper(summary)
-    cells["role"] = cell_roles(cells, split)
-    return cells[cells["role"] != "uncounted"].reset_index(drop=True), evaluate_claims(summary)
-
-
 def diagnose(*, points: int = 4, per_offset: int = 6, step_m: float = 0.04, seed: int = 0, workers=None,
              values: dict | None = None, progress: bool = True, write: bool = True) -> tuple:
     """Why the identified preset misses the cells it misses: one setting at a time about it.
@@ -478,19 +471,20 @@ def diagnose(*, points: int = 4, per_offset: int = 6, step_m: float = 0.04, seed
     plans = [paper_sweeps(per_offset=per_offset, step_m=step_m, seed=seed, **case_options(preset_case(v)))
              for _, _, v in cases]
     frames = run_sweep_groups(plans, workers=workers, progress=progress)
+    key = ("maize", "weed_5", "Pattern", "All Lines")
     case_rows, cell_rows = [], []
     for (setting, value, _), rows in zip(cases, frames):
         summary = summarize_tables(rows)
-        cells, claims = _case_cells(summary, split)
+        report, verdict = check_report(summary, split)
+        claims = report[report["role"] == "claim"]
+        cells = report[report["role"].isin(ROLES)].reset_index(drop=True)
         cells.insert(0, "value", value)
         cells.insert(0, "setting", setting)
         cell_rows.append(cells)
-        key = ("maize", "weed_5", "Pattern", "All Lines")
         row = dict(setting=setting, value=value)
         for role in ROLES:
-            of_role = cells[cells["role"] == role]
-            row[f"{role}_within"] = int(of_role["ok"].sum())
-            row[f"{role}_cells"] = int(len(of_role))
+            row[f"{role}_within"] = verdict[f"{role}_within"]
+            row[f"{role}_cells"] = verdict[f"{role}_cells"]
         row["claims_held"] = int(claims["ok"].sum())
         row["claims_failing"] = ";".join(claims.loc[~claims["ok"], "algorithm"])
         row["maize_weed5_pattern_all_precision_mm"] = float(summary.loc[key, "precision_mm"])
@@ -511,10 +505,10 @@ def diagnose(*, points: int = 4, per_offset: int = 6, step_m: float = 0.04, seed
 def _cell_needs(cells: pd.DataFrame) -> pd.DataFrame:
     """For each counted cell that the preset misses: the single changes that bring it within tolerance."""
     base = cells[cells["setting"] == "preset"].set_index(_CELL)
-    others = cells[cells["setting"] != "preset"]
+    others = cells[cells["setting"] != "preset"].groupby(_CELL, sort=False)
     rows = []
     for key, cell in base[~base["ok"].astype(bool)].iterrows():
-        alt = others[(others[_CELL] == pd.Series(key, index=_CELL)).all(axis=1)]
+        alt = others.get_group(key)
         passing = alt[alt["ok"].astype(bool)]
         errors = alt["norm_error"].fillna(np.inf)
         best = alt.loc[errors.idxmin()] if len(alt) and np.isfinite(errors.min()) else None
