@@ -697,15 +697,14 @@ def test_the_halves_agreement_is_eq2_lowered_by_the_halves_offsets(yawed_photos,
 
     rgb, _ = yawed_photos[0]
     pred = crbd.predict_with_method(rgb, "pattern")
-    value = compare.halves_agreement(pred, crbd.NOMINAL_CROP)
+    value = compare.halves_agreement(pred)
     assert 0.0 < value <= pred.confidence
-    assert compare.halves_agreement(dataclasses.replace(pred, measurement=Measurement(0.0, 0.0)),
-                                    crbd.NOMINAL_CROP) == 0.0
+    assert compare.halves_agreement(dataclasses.replace(pred, measurement=Measurement(0.0, 0.0))) == 0.0
     # halves whose offsets are half a row spacing apart agree not at all
     offsets = iter([0.0, crbd.NOMINAL_CROP.row_spacing_m / 2])
     monkeypatch.setattr("rowlib.pattern.PatternMatcher.measure",
                         lambda self, mask: Measurement(next(offsets), 0.5))
-    assert compare.halves_agreement(pred, crbd.NOMINAL_CROP) == 0.0
+    assert compare.halves_agreement(pred) == 0.0
 
 
 def test_predict_method_writes_rows_and_confidences_and_selfcal_removes_them(tmp_path, yawed_photos, capsys):

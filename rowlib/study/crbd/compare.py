@@ -147,21 +147,19 @@ def method_summary(per_image, *, tables_dir=None):
 
 
 # ---------------------------------------------------------------------- a confidence that sees curvature
-def halves_agreement(pred, crop) -> float:
+def halves_agreement(pred) -> float:
     """Eq. (2) of a pattern prediction times the agreement of the offsets of the image's two halves (beyond the paper).
 
-    The pattern method measures the mask it read (``pred.mask``, on
-    ``pred.camera``) twice more, once with its lower half blanked and once
-    with its upper half blanked; with ``d`` the two offsets' difference over
-    half a row spacing (the most two offsets can differ in a periodic
+    The pattern method, as it ran (``pred.algorithm``), reads the mask it
+    read (``pred.mask``) twice more, once with its lower half blanked and
+    once with its upper half blanked; with ``d`` the two offsets' difference
+    over half a row spacing (the most two offsets can differ in a periodic
     pattern), the result is ``confidence * max(0, 1 - d)``: curved or yawed
     rows, which CRDA penalises, move the halves apart. No free parameter.
     """
-    from ...pattern import PatternMatcher
-
     if pred.confidence == 0.0:
         return 0.0
-    matcher = PatternMatcher(pred.camera, crop)
+    matcher = pred.algorithm
     h = pred.mask.shape[0] // 2
     upper, lower = pred.mask.copy(), pred.mask.copy()
     upper[h:] = False
@@ -169,15 +167,15 @@ def halves_agreement(pred, crop) -> float:
     o_up, o_low = matcher.measure(upper).offset_m, matcher.measure(lower).offset_m
     if not (np.isfinite(o_up) and np.isfinite(o_low)):
         return 0.0
-    d = abs(o_up - o_low) / (crop.row_spacing_m / 2)
+    d = abs(o_up - o_low) / (matcher.crop.row_spacing_m / 2)
     return float(pred.confidence * max(0.0, 1.0 - d))
 
 
 def confidence_candidates(root, *, progress=None):
     """Pattern/All Lines on every photograph of ``root`` (``Images/`` and ``GT/``): CRDA, Eq. (2) and
     :func:`halves_agreement` per image (``image, crda, eq2, agreement``), for the pre-registered choice
-    between the two on the twin scenes of ``make scenes`` (issue 28); a photograph the method gives no
-    result for scores CRDA 0 and confidence 0, as its missing result would."""
+    between the two on the twin scenes of ``make scenes`` (issue 28). Every photograph gets a result: one
+    whose mount is refused is read on the paper's camera with confidence 0 (:func:`predict_with_method`)."""
     import pandas as pd
 
     pkg = _package()
@@ -188,9 +186,8 @@ def confidence_candidates(root, *, progress=None):
         gt = read_ground_truth(ground_truth_path(f"{root}/GT", n), height_px=rgb.shape[0])
         pred = pkg.predict_with_method(rgb, "pattern")
         rows.append(dict(image=n, crda=crda(pred.rows_x, gt), eq2=pred.confidence,
-                         agreement=halves_agreement(pred, pkg.NOMINAL_CROP)))
+                         agreement=halves_agreement(pred)))
     return pd.DataFrame(rows)
-
 
 
 def confidence_rho(table) -> dict:

@@ -192,6 +192,8 @@ class MethodPrediction:
     mask : (H, W) bool ndarray
         The plant mask the method read (turned along the rows when the
         calibration was used).
+    algorithm : PatternMatcher, SingleHistogram or MultiBandHistogram
+        The method as it ran (built on ``camera``), to read ``mask`` again.
     """
 
     rows_x: np.ndarray
@@ -199,6 +201,7 @@ class MethodPrediction:
     mount: object
     camera: Camera
     mask: np.ndarray
+    algorithm: object
 
     @property
     def confidence(self) -> float:
@@ -290,7 +293,8 @@ def predict_with_method(rgb, method: str = "pattern", *, lines=None, crop: Crop 
     m = algorithm.measure(mask)
     if frame.status != "used":
         m = Measurement(m.offset_m, 0.0)
-    return MethodPrediction(_template_rows(camera, crop, m.offset_m, R, rgb.shape[0]), m, frame, camera, mask)
+    return MethodPrediction(_template_rows(camera, crop, m.offset_m, R, rgb.shape[0]), m, frame, camera, mask,
+                            algorithm)
 
 
 def _check_plant_size(plant_size, method: str) -> None:
