@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rowlib.study.metrics import METRICS, confidence_threshold, error_tail, precision_mm, summarize
+from rowlib.study.metrics import METRICS, confidence_threshold, confidence_thresholds, error_tail, precision_mm, summarize
 
 
 # ---------------------------------------------------------------- precision_mm
@@ -109,6 +109,19 @@ def test_confidence_threshold_maximises_balanced_accuracy():
 def test_confidence_threshold_needs_good_and_bad_frames(error):
     with pytest.raises(ValueError, match="good and bad"):
         confidence_threshold(error, [0.5, 0.6])
+
+
+def test_confidence_thresholds_are_each_methods_own_in_the_order_of_the_rows():
+    rows = pd.DataFrame(dict(algorithm=["Pattern"] * 4 + ["Hist"] * 4, variant="v", offset_m=0.1,
+                             estimate_m=[0.1, 0.09, 0.15, 0.04, 0.1, 0.1, 0.1, 0.2],
+                             confidence=[0.9, 0.8, 0.3, 0.2, 0.4, 0.5, 0.6, 0.1]))
+    table = confidence_thresholds(rows)
+    assert list(table.index) == [("Pattern", "v"), ("Hist", "v")]
+    assert table.loc[("Pattern", "v"), "threshold"] == 0.8 and table.loc[("Pattern", "v"), "bad_fraction"] == 0.5
+    hist = rows[rows.algorithm == "Hist"]
+    assert tuple(table.loc[("Hist", "v"), ["threshold", "balanced_accuracy", "good_kept", "bad_rejected"]]) == \
+        confidence_threshold(hist.estimate_m - hist.offset_m, hist.confidence)
+    assert table.loc[("Hist", "v"), "bad_fraction"] == 0.25
 
 
 def test_error_tail_separates_a_few_gross_errors_from_the_bulk():

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import linregress
 
-__all__ = ["summarize", "precision_mm", "error_tail", "confidence_threshold", "METRICS"]
+__all__ = ["summarize", "precision_mm", "error_tail", "confidence_threshold", "confidence_thresholds", "METRICS"]
 
 #: Columns of :func:`summarize`, in order.
 METRICS = ("precision_mm", "r2", "mae_mm", "bias_mm", "confidence", "n_images")
@@ -155,3 +155,20 @@ def confidence_threshold(error_m, confidence, *, max_error_m: float = 0.03):
         if score > best[0]:
             best = (score, float(t), float(tpr), float(tnr))
     return best[1], best[0], best[2], best[3]
+
+
+def confidence_thresholds(rows: pd.DataFrame, *, max_error_m: float = 0.03) -> pd.DataFrame:
+    """:func:`confidence_threshold` of each method over every frame of a sweep (section 3.3).
+
+    ``rows`` are sweep rows (``algorithm, variant, offset_m, estimate_m,
+    confidence``). Returns one row per (algorithm, variant), in the order of
+    ``rows``: ``threshold, balanced_accuracy, good_kept, bad_rejected`` and
+    ``bad_fraction`` (the share of frames more than ``max_error_m`` off).
+    """
+    out = []
+    for (alg, var), g in rows.groupby(["algorithm", "variant"], sort=False):
+        error_m = g["estimate_m"] - g["offset_m"]
+        t, bal, kept, rejected = confidence_threshold(error_m, g["confidence"], max_error_m=max_error_m)
+        out.append(dict(algorithm=alg, variant=var, threshold=t, balanced_accuracy=bal, good_kept=kept,
+                        bad_rejected=rejected, bad_fraction=float((error_m.abs() > max_error_m).mean())))
+    return pd.DataFrame(out).set_index(["algorithm", "variant"])
