@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from helpers import ground_rows
-from rowlib import Camera, MultiBandHistogram, SingleHistogram
+from rowlib import Camera, Crop, MultiBandHistogram, PatternMatcher, SingleHistogram
 from rowlib.measurement import (
     NO_PATTERN,
     Measurement,
@@ -161,3 +161,18 @@ def test_both_peaks_recover_the_offset_of_ideal_rows(ideal, soy, algorithm, peak
 def test_unknown_peak_raises_value_error_naming_peak(ideal, soy, algorithm):
     with pytest.raises(ValueError, match="peak"):
         algorithm(ideal, soy, peak="centroid")
+
+
+# the three methods share one check of what the camera can see (rowlib._validate.check_view)
+@pytest.mark.parametrize("build", [
+    lambda crop: MultiBandHistogram(Camera.paper(), crop),
+    lambda crop: SingleHistogram(Camera.paper(), crop),
+    lambda crop: PatternMatcher(Camera.paper(), crop, lines=10, plant_height_m=0.0),
+], ids=["multiband", "single", "pattern"])
+@pytest.mark.parametrize("row_spacing_m, match", [
+    (0.007, "row_spacing_m=0.007 is too small"),       # 1.7 pixels a period at the bottom of the frame
+    (2.5, "row_spacing_m=2.5 is too large"),           # the widest ground line, 4.1 m, shows 1.6 rows
+])
+def test_a_row_spacing_the_camera_cannot_see_is_refused(build, row_spacing_m, match):
+    with pytest.raises(ValueError, match=match):
+        build(Crop("x", row_spacing_m, 0.1, 0.3, 0.4 * row_spacing_m))

@@ -103,7 +103,6 @@ def test_camera_and_crop_must_have_their_types(ideal, soy):
         MultiBandHistogram(ideal, None)
 
 
-
 def test_band_phases_are_averaged_plainly_as_the_paper_says_or_on_the_circle(ideal, soy):
     # rows at +0.49 of a period in the near bands and -0.49 in the far ones (a yaw across half a period):
     # the plain mean is near 0, the circular one near half a period
@@ -119,12 +118,3 @@ def test_band_phases_are_averaged_plainly_as_the_paper_says_or_on_the_circle(ide
     assert abs(circular.measure(mask).offset_m) > 0.45 * soy.row_spacing_m
     with pytest.raises(ValueError, match="average"):
         MultiBandHistogram(ideal, soy, average="median")
-
-
-@pytest.mark.parametrize("row_spacing_m, match", [
-    (0.007, "row_spacing_m=0.007 is too small"),       # 1.7 pixels a period at the bottom of the frame
-    (2.5, "row_spacing_m=2.5 is too large"),           # the widest ground line, 4.1 m, shows 1.6 rows
-])
-def test_a_row_spacing_the_camera_cannot_see_is_refused(row_spacing_m, match):
-    with pytest.raises(ValueError, match=match):
-        MultiBandHistogram(Camera.paper(), Crop("x", row_spacing_m, 0.1, 0.3, 0.4 * row_spacing_m))

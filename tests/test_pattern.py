@@ -386,16 +386,6 @@ def test_plants_that_leave_no_soil_between_rows_are_refused(cam, soy, kwargs, ma
     PatternMatcher(cam, soy, lines=10, plant_width_m=0.44, plant_height_m=0.0)
 
 
-@pytest.mark.parametrize("row_spacing_m, match", [
-    (0.007, "row_spacing_m=0.007 is too small"),       # 1.7 pixels a period at the bottom of the frame
-    (2.5, "row_spacing_m=2.5 is too large"),           # the widest ground line, 4.1 m, shows 1.6 rows
-])
-def test_a_row_spacing_the_camera_cannot_see_is_refused(cam, row_spacing_m, match):
-    crop = Crop("x", row_spacing_m, 0.1, 0.3, 0.4 * row_spacing_m)
-    with pytest.raises(ValueError, match=match):
-        PatternMatcher(cam, crop, lines=10, plant_height_m=0.0)
-
-
 def test_a_spacing_that_leaves_too_few_template_offsets_names_the_spacing():
     # 0.02 m rows seen close enough to resolve (a narrow field of view), but the 1 cm bank leaves 2 offsets
     cam = Camera(1.1, 45.0, (10.0, 12.0), (240, 320))

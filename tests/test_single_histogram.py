@@ -133,13 +133,3 @@ def test_camera_and_crop_must_have_their_types(ideal, soy):
         SingleHistogram(None, soy)
     with pytest.raises(TypeError, match="crop"):
         SingleHistogram(ideal, None)
-
-
-
-@pytest.mark.parametrize("row_spacing_m, match", [
-    (0.007, "row_spacing_m=0.007 is too small"),       # 1.7 pixels a period at the bottom of the frame
-    (2.5, "row_spacing_m=2.5 is too large"),           # the widest ground line, 4.1 m, shows 1.6 rows
-])
-def test_a_row_spacing_the_camera_cannot_see_is_refused(row_spacing_m, match):
-    with pytest.raises(ValueError, match=match):
-        SingleHistogram(Camera.paper(), Crop("x", row_spacing_m, 0.1, 0.3, 0.4 * row_spacing_m))
