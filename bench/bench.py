@@ -32,7 +32,7 @@ reference in alternating passes, as above, and checked exact frame by frame;
 ``auto_over_fixed`` is the automatic tint's time over the fixed tint's, and
 ``first_pass_us`` the time per frame of one pass over the stream with no
 table cached yet (the tables that the automatic tint moves to are built then,
-about 30 ms each: on a long drive that is most of the time). With
+about 10 ms each: on a long drive that is most of the time). With
 ``--baseline DIR`` (another checkout's repo root, e.g. ``git worktree add
 /tmp/base main``) the default path of that checkout and of this one are timed
 on the same frames in alternating child processes, and ``baseline_over_this``
@@ -304,8 +304,7 @@ def default_path_table(streams, *, warmup: int, repeats: int, engine: str = "aut
         crop = getattr(Crop, crop_name)()
         for mode in ("auto", "fixed"):
             target_ab = None if mode == "auto" else tint
-            _colour_table._cached_bits.cache_clear()       # no table of an earlier stream or pass
-            _colour_table._cached_lut.cache_clear()
+            _colour_table.clear_tables()       # no table of an earlier stream or pass
             fast = Guidance(camera, crop, target_ab=target_ab, engine=engine)
             used = set()
             t0 = time.perf_counter()

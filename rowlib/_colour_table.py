@@ -9,12 +9,13 @@ frame is a look-up in a table of the 2**24 colours, and the table holds
 
 Building it by running ``segment_lab`` on all 2**24 colours takes 0.25 s or
 more, too long for a tint that follows the light (:mod:`rowlib._tint`). The
-build here is exact and costs about 30 ms with the numba kernels (0.1 s in
-numpy), after a one-time pass of about the old cost:
+build here is exact and costs about 10 ms with the numba kernels (0.1 s in
+numpy), after one-time passes of about a second:
 
 * once per process, :func:`colour_cells` converts every colour to Lab (the
   same OpenCV call as ``segment_lab``) and keeps, per colour, its *unit cell*
-  ``(floor(a*), floor(b*))`` as one uint16 (32 MB);
+  ``(floor(a*), floor(b*))`` as one uint16 (32 MB); the numba engine also
+  keeps the colours grouped by cell, :func:`colour_index` (64 MB more);
 * per (tint, radii), each of the 256 x 256 cells is classified from its
   corners: wholly inside the ellipse, wholly outside, or on its boundary,
   with a safety margin of :data:`CELL_MARGIN` on the ellipse's equation
@@ -22,17 +23,21 @@ numpy), after a one-time pass of about the old cost:
   less than 1e-6);
 * a colour in an inside cell is plant, in an outside cell not; only the
   colours of boundary cells (a few per cent) go through ``segment_lab``
-  itself.
+  itself. The numba engine starts from the cached table of the nearest tint
+  with the same radii and rewrites only the colours of the cells whose
+  status changed, and of the boundary cells.
 
 So the table is the one ``segment_lab`` gives colour by colour (the tests
-compare the two, whole tables, for several tints and radii). Tables are
-cached per (tint, radii) in this process: :data:`BITS_CACHE` tables of 2 MB
-as bits (the numba engine) and :data:`BOOL_CACHE` of 16 MB as bools (the
-numpy engine).
+compare the two, whole tables, for several tints and radii, built from
+nothing and from a neighbour). Tables are cached per (tint, radii) in this
+process: :data:`BITS_CACHE` tables of 2 MB as bits (the numba engine) and
+:data:`BOOL_CACHE` of 16 MB as bools (the numpy engine).
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from functools import lru_cache
 
 import cv2
@@ -43,7 +48,8 @@ from ._validate import check_rgb
 from .segmentation import rgb_to_lab, segment_lab
 
 __all__ = ["LUT_SIZE", "CELL_MARGIN", "BITS_CACHE", "BOOL_CACHE", "table_key", "colour_cells",
-           "segmentation_lut", "segmentation_bits", "segment_lut", "codes_to_rgb", "INDEX"]
+           "colour_index", "segmentation_lut", "segmentation_bits", "clear_tables", "segment_lut", "codes_to_rgb",
+           "INDEX"]
 
 #: Entries of a table: every 8-bit RGB colour, code ``r | g << 8 | b << 16``.
 LUT_SIZE = 1 << 24
@@ -54,6 +60,11 @@ CELL_MARGIN = 1e-4
 INDEX = np.dtype("<i4")
 #: Tables kept per process: as bits (2 MB each) and as bools (16 MB each).
 BITS_CACHE, BOOL_CACHE = 16, 4
+#: Columns of the image in which the colours of the boundary cells are converted to Lab.
+_BOUNDARY_COLS = 4096
+#: The tables as bits, key -> (bits, cells' status), least recently used first; one lock for all threads.
+_BITS: OrderedDict = OrderedDict()
+_BITS_LOCK = threading.Lock()
 
 
 def table_key(target_ab, radius_ab) -> tuple:
@@ -165,10 +176,20 @@ def segmentation_lut(target_ab, radius_ab) -> np.ndarray:
 def segmentation_bits(target_ab, radius_ab) -> np.ndarray:
     """:func:`segmentation_lut` as bits: code ``c`` is bit ``c & 7`` of byte ``c >> 3`` (2 MB, read-only).
 
-    Built by the numba kernels (:func:`rowlib._kernels.cell_bits`); cached per
-    (tint, radii), up to :data:`BITS_CACHE` tables.
+    Built by the numba kernels (:func:`rowlib._kernels.update_bits`) from the
+    cached table of the nearest tint with the same radii; cached per (tint,
+    radii), up to :data:`BITS_CACHE` tables (the least recently used goes).
     """
-    return _cached_bits(table_key(target_ab, radius_ab))
+    key = table_key(target_ab, radius_ab)
+    with _BITS_LOCK:
+        hit = _BITS.get(key)
+        if hit is None:
+            hit = _BITS[key] = _build_bits(key)
+            if len(_BITS) > BITS_CACHE:
+                _BITS.popitem(last=False)
+        else:
+            _BITS.move_to_end(key)
+        return hit[0]
 
 
 @lru_cache(maxsize=BOOL_CACHE)
@@ -183,17 +204,64 @@ def _cached_lut(key):
     return lut
 
 
-@lru_cache(maxsize=BITS_CACHE)
-def _cached_bits(key):
+@lru_cache(maxsize=1)
+def colour_index():
+    """The colour codes grouped by unit cell (numba engine), computed once per process from :func:`colour_cells`.
+
+    Returns
+    -------
+    by_cell : (2**24,) int32 ndarray, read-only
+        Every colour code once, cell after cell, ascending within a cell.
+    starts : (65537,) int64 ndarray, read-only
+        The codes of cell ``k`` are ``by_cell[starts[k]:starts[k + 1]]``.
+    """
     cells, counts = colour_cells()
+    starts = np.zeros((1 << 16) + 1, np.int64)
+    np.cumsum(counts, out=starts[1:])
+    by_cell = np.empty(LUT_SIZE, np.int32)
+    _kernels.cell_order(cells, by_cell)
+    by_cell.setflags(write=False)
+    starts.setflags(write=False)
+    return by_cell, starts
+
+
+def _build_bits(key):
+    """The table of ``key`` as bits, and its cells' status, from the cached table of the nearest tint."""
+    by_cell, starts = colour_index()
+    _, counts = colour_cells()
     status = _cell_status(*key)
-    codes = np.empty(int(counts[status == 2].sum()), np.int32)
-    bits = np.empty(LUT_SIZE // 8, np.uint8)
-    n = _kernels.cell_bits(cells, status, bits, codes)
-    assert n == codes.size
-    _kernels.set_bits(bits, codes, _boundary_bits(key, codes).view(np.uint8))
+    a0, b0, ra, rb = key
+    # the base: the cached table of the same radii whose tint is nearest, counted in radii (its cells
+    # that keep their status are not read); without one, the table of no colour inside
+    near = [(abs(k[0] - a0) / ra + abs(k[1] - b0) / rb, k) for k in _BITS if k[2:] == key[2:]]
+    if near:
+        base_bits, base_status = _BITS[min(near)[1]]
+        bits = base_bits.copy()
+    else:
+        # written, not np.zeros: calloc's untouched pages would be mapped page by page at the first
+        # look-ups, where a written table's can be huge pages
+        bits, base_status = np.empty(LUT_SIZE // 8, np.uint8), np.zeros_like(status)
+        bits.fill(0)
+    n = int(counts[status == 2].sum())
+    # the boundary colours in an image of rows (OpenCV spreads the rows' conversion over the cores;
+    # a colour's Lab does not depend on where it sits), black after the last
+    rgb = np.zeros((max(-(-n // _BOUNDARY_COLS), 1), _BOUNDARY_COLS, 3), np.uint8)
+    codes = np.empty(n, np.int32)
+    found = _kernels.update_bits(by_cell, starts, status, base_status, bits, codes, rgb.reshape(-1, 3))
+    assert found == n
+    if n:   # segment_lab itself on the colours of the boundary cells
+        inside = segment_lab(rgb, target_ab=(a0, b0), radius_ab=(ra, rb)).ravel()[:n]
+        _kernels.set_bits(bits, codes, inside.view(np.uint8))
     bits.setflags(write=False)
-    return bits
+    status.setflags(write=False)
+    return bits, status
+
+
+def clear_tables():
+    """Forget every cached table of both engines (to time their builds)."""
+    with _BITS_LOCK:
+        _BITS.clear()
+    _cached_lut.cache_clear()
 
 
 def segment_lut(rgb, lut) -> np.ndarray:

@@ -68,7 +68,7 @@ import cv2
 import numpy as np
 
 from . import _kernels
-from ._colour_table import INDEX, segmentation_bits, segmentation_lut
+from ._colour_table import INDEX, colour_index, segmentation_bits, segmentation_lut
 from .measurement import NO_PATTERN, Measurement
 
 __all__ = ["FastPath"]
@@ -101,8 +101,9 @@ class FastPath:
         self.lut = self._bits = None
         self._fused = False          # numba engine, pattern method: the fused kernel (see _setup_pattern)
         h, w = algorithm.camera.size
-        if numba:                                               # compile (or load) the kernel now
+        if numba:   # compile (or load) the kernel, and group the colours by cell for the tables, now
             _kernels.segment_rgb(np.zeros((1, 1, 3), np.uint8), np.zeros(1 << 21, np.uint8), np.empty(1, np.uint8))
+            colour_index()
         else:
             self._rgba = np.empty((h, w, 4), np.uint8)
             self._index = self._rgba.view(INDEX)[..., 0]       # (H, W): colour code - 2**24

@@ -17,8 +17,9 @@ same integer arithmetic in one compiled call per frame, by numba:
   parabola, Eq. (2)), so that the fast path's ``measure`` is one call;
 * :func:`vegetation`: the pixels of the automatic tint's grid above Otsu's
   level of chromatic green (:mod:`rowlib._tint`);
-* :func:`cell_bits` and :func:`set_bits`: a segmentation table built from the
-  Lab cells of the colours (:mod:`rowlib._colour_table`).
+* :func:`cell_order`, :func:`update_bits` and :func:`set_bits`: a
+  segmentation table built from the Lab cells of the colours
+  (:mod:`rowlib._colour_table`).
 
 They read the RGB frame itself, a pixel's colour code ``r | g << 8 | b << 16``
 from its three bytes: no widened copy of the frame, and no OpenCV call (whose
@@ -48,8 +49,8 @@ try:  # numba is optional: the numpy engine of rowlib._fast needs none of this
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "segment_rgb", "window_scores", "window_measure", "cell_bits", "set_bits",
-           "vegetation"]
+__all__ = ["HAVE_NUMBA", "segment_rgb", "window_scores", "window_measure", "cell_order", "update_bits",
+           "set_bits", "vegetation"]
 
 
 #: ceil(2**32 / s) for the channel sums s = 1 .. 765 (0 for s = 0): for n = 256 g < 2**16,
@@ -84,26 +85,67 @@ if HAVE_NUMBA:
         return (words[c >> np.uint32(5)] >> (c & np.uint32(31))) & np.uint32(1)
 
     @njit(**_JIT)
-    def cell_bits(cells, status, bits, boundary):
-        """A segmentation table from the cells' status (:mod:`rowlib._colour_table`).
+    def cell_order(cells, by_cell):
+        """The colour codes grouped by their cell (:mod:`rowlib._colour_table`), ascending within a cell.
 
-        Colour ``c`` gets bit 1 when ``status[cells[c]] == 1`` (its cell is
-        inside the ellipse), 0 otherwise; the codes of the colours whose cell
-        is on the boundary (status 2) are written, ascending, to ``boundary``
-        (its length must be their number). Returns that number.
+        A stable sort of the codes by ``cells[c]`` (uint16), written to
+        ``by_cell``: a counting pass on the low byte, then one on the high
+        byte (carried beside the codes, so that both passes read in order),
+        each writing to 256 places that move forward, where one pass over
+        the 65536 cells would write all over the 64 MB.
+        """
+        n = cells.shape[0]
+        low, high = np.zeros(257, np.int64), np.zeros(257, np.int64)
+        for c in range(n):
+            low[(cells[c] & 255) + 1] += 1
+            high[(cells[c] >> 8) + 1] += 1
+        for i in range(256):
+            low[i + 1] += low[i]
+            high[i + 1] += high[i]
+        codes, hi = np.empty(n, np.int32), np.empty(n, np.uint8)
+        for c in range(n):
+            k = cells[c] & 255
+            codes[low[k]] = c
+            hi[low[k]] = cells[c] >> 8
+            low[k] += 1
+        for j in range(n):
+            k = hi[j]
+            by_cell[high[k]] = codes[j]
+            high[k] += 1
+
+    @njit(**_JIT)
+    def update_bits(by_cell, starts, status, old_status, bits, boundary, boundary_rgb):
+        """Turn the segmentation table of the cells' status ``old_status`` into that of ``status``.
+
+        ``bits`` holds the table of ``old_status`` (code ``c`` is bit ``c & 7``
+        of byte ``c >> 3``; all zeros for the status of no cell inside,
+        ``old_status`` all 0). From the colours grouped by cell
+        (:func:`cell_order`), the colours of each cell whose status changed to
+        inside (1) or outside (0) get that bit; the codes of the colours of
+        boundary cells (status 2, whatever they were) are written, cell by
+        cell, to ``boundary`` and their (r, g, b) to the rows of
+        ``boundary_rgb`` (``(n, 3)`` uint8), for the caller to set. Returns
+        their number n. A cell of the same status in both is not read: from
+        the table of a nearby tint, most of the colours never are.
         """
         n = 0
-        for byte in range(bits.shape[0]):
-            acc = 0
-            for j in range(8):
-                c = byte * 8 + j
-                s = status[cells[c]]
-                if s == 1:
-                    acc |= 1 << j
-                elif s == 2:
+        for k in range(status.shape[0]):
+            s = status[k]
+            if s == 2:
+                for j in range(starts[k], starts[k + 1]):
+                    c = by_cell[j]
                     boundary[n] = c
+                    boundary_rgb[n, 0] = c & 255
+                    boundary_rgb[n, 1] = (c >> 8) & 255
+                    boundary_rgb[n, 2] = c >> 16
                     n += 1
-            bits[byte] = acc
+            elif s != old_status[k]:
+                for j in range(starts[k], starts[k + 1]):
+                    c = by_cell[j]
+                    if s == 1:
+                        bits[c >> 3] |= np.uint8(1 << (c & 7))
+                    else:
+                        bits[c >> 3] &= np.uint8(~(1 << (c & 7)) & 0xFF)
         return n
 
     @njit(**_JIT)

@@ -131,7 +131,7 @@ class Guidance:
     - the tint in use snaps to a grid of 1/16 of each ellipse radius and
       moves only when the mean is more than one step away, so the ellipse is
       never off the mean by more than 1/16 of its size and the exact
-      segmentation table (:mod:`rowlib._colour_table`, about 30 ms to build
+      segmentation table (:mod:`rowlib._colour_table`, about 10 ms to build
       with numba, 0.1 s with numpy) is rebuilt only then; the last 16 (numba)
       or 4 (numpy) tables are kept.
 
@@ -144,7 +144,8 @@ class Guidance:
 
     The fast engines allocate their per-frame buffers once, in the object: use
     one object per thread. Building one costs the algorithm's construction,
-    once per process the Lab cell of every colour (under a second, 32 MB),
+    once per process the Lab cell of every colour (under a second, 32 MB;
+    with numba also the colours grouped by cell, 0.3 s and 64 MB more),
     and the table of a given ``target_ab``; with numba the kernels are
     compiled (or loaded from numba's cache) then, not on the first frame.
 

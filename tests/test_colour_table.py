@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from rowlib import _kernels, segment_lab
-from rowlib._colour_table import (LUT_SIZE, codes_to_rgb, colour_cells, segment_lut, segmentation_bits,
+from rowlib._colour_table import (LUT_SIZE, clear_tables, codes_to_rgb, colour_cells, segment_lut, segmentation_bits,
                                   segmentation_lut)
 
 needs_numba = pytest.mark.skipif(not _kernels.HAVE_NUMBA, reason="numba is not installed")
@@ -82,3 +82,16 @@ def test_tables_reject_bad_parameters():
         segmentation_bits((float("nan"), 0.0), (10.0, 40.0))
     with pytest.raises(ValueError, match="lut must be"):
         segment_lut(np.zeros((2, 2, 3), np.uint8), np.zeros(10, bool))
+
+
+@needs_numba
+def test_a_table_built_from_a_cached_neighbour_is_segment_lab_colour_by_colour():
+    # after the table of one tint, the tables of the same radii are built from the nearest cached one:
+    # a step of the automatic tint, a jump across the plane, and back near the first
+    clear_tables()
+    radius = (14.0, 40.0)
+    first = segmentation_bits((-50.0, 45.0), radius)
+    for tint in ((-49.1, 46.3), (10.0, -20.0), (-50.4, 44.2)):
+        want = np.packbits(_oracle(tint, radius), bitorder="little")
+        assert np.array_equal(segmentation_bits(tint, radius), want), tint
+    assert segmentation_bits((-50.0, 45.0), radius) is first      # still cached, not rebuilt
