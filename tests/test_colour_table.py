@@ -95,3 +95,20 @@ def test_a_table_built_from_a_cached_neighbour_is_segment_lab_colour_by_colour()
         want = np.packbits(_oracle(tint, radius), bitorder="little")
         assert np.array_equal(segmentation_bits(tint, radius), want), tint
     assert segmentation_bits((-50.0, 45.0), radius) is first      # still cached, not rebuilt
+
+
+@needs_numba
+def test_the_table_benchmark_runs_against_a_baseline(capsys):
+    # bench/tables.py times the builds of a walk of tints in child processes; against itself the ratio is printed
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    spec = importlib.util.spec_from_file_location("tables_bench", root / "bench" / "tables.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--rounds", "1", "--baseline", str(root)]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith("round 1: this ") and "baseline / this " in line
+    with pytest.raises(SystemExit):
+        bench.main(["--baseline", str(root / "tests")])       # not a repo root
