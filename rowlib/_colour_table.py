@@ -238,8 +238,7 @@ def _build_bits(key):
         base_bits, base_status = _BITS[min(near)[1]]
         bits = base_bits.copy()
     else:
-        # written, not np.zeros: calloc's untouched pages would be mapped page by page at the first
-        # look-ups, where a written table's can be huge pages
+        # filled, not np.zeros: every page of the table is written here, none faulted in by a first look-up
         bits, base_status = np.empty(LUT_SIZE // 8, np.uint8), np.zeros_like(status)
         bits.fill(0)
     n = int(counts[status == 2].sum())
