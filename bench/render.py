@@ -5,8 +5,10 @@ The sweeps of the tables spend most of their time rendering twin frames
 byte for byte. This renders a fixed set of frames of both crops (light and
 heavy weeds, many missing plants) and a short drive of the video twin, and
 prints the SHA-1 of every image, mask and drawn parameter, with the render
-time. Run it on two commits, one after the other, and compare: the hashes
-must be equal; the times are a ratio only when measured in the same minutes
+time. Run it on two commits, one after the other on the same machine, and
+compare: the hashes must be equal (on another machine they may differ:
+``cv2.warpAffine``'s last bits depend on OpenCV's build and the processor's
+instruction set, e.g. with ``cv2.setUseOptimized(False)``); the times are a ratio only when measured in the same minutes
 (the machine is shared and noisy).
 
     python bench/render.py              # 24 frames and a 1 s drive; then ms per frame by crop and condition
