@@ -33,8 +33,9 @@ The look-up, one scalar load per pixel, is most of :func:`window_scores`'
 time; the filter passes are written to vectorise (see ``_filter_rows``).
 
 ``HAVE_NUMBA`` is False when numba cannot be imported; the fast path then keeps
-its numpy engine. Compiled code is cached next to this file (``cache=True``),
-so only the first run on a machine pays the compilation (about 8 s here).
+its numpy engine. Compiled code is cached next to this file (``cache=True``,
+see :func:`jit_options`), so only the first run on a machine pays the
+compilation (about 8 s here).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ try:  # numba is optional: the numpy engine of rowlib._fast needs none of this
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "segment_rgb", "window_scores", "window_measure", "cell_order", "update_bits",
+__all__ = ["HAVE_NUMBA", "jit_options", "segment_rgb", "window_scores", "window_measure", "cell_order", "update_bits",
            "set_bits", "vegetation"]
 
 
@@ -59,8 +60,30 @@ __all__ = ["HAVE_NUMBA", "segment_rgb", "window_scores", "window_measure", "cell
 #: A division costs tens of cycles; the tint's estimate divides once per pixel of its grid.
 _RECIPROCAL = np.array([0] + [-(-(1 << 32) // s) for s in range(1, 766)], np.int64)
 
+
+
+def jit_options(probe) -> dict:
+    """numba's options for the kernels of ``probe``'s module: no GIL, no bounds checks, compiled code cached.
+
+    The compiled code is cached on disk (``cache=True``) where numba finds a
+    folder for ``probe``'s module (its ``__pycache__``, or the user's cache
+    folder); without one (a read-only install run by a user with no writable
+    home) numba refuses ``cache=True`` at once, and the kernels are compiled
+    anew in each process instead.
+    """
+    try:
+        njit(cache=True)(probe)
+    except RuntimeError:    # "cannot cache function ...: no locator available"
+        return dict(nogil=True, cache=False, boundscheck=False)
+    return dict(nogil=True, cache=True, boundscheck=False)
+
+
+def _probe():   # a function of this file, for jit_options
+    return 0
+
+
 if HAVE_NUMBA:
-    _JIT = dict(nogil=True, cache=True, boundscheck=False)
+    _JIT = jit_options(_probe)
 
     @njit(inline="always", **_JIT)
     def _popcount(x):

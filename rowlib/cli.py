@@ -13,7 +13,8 @@ point of the ``rowlib`` console script and of ``python -m rowlib``.
 Exit status: 0 when every frame was measured, 2 when some frame or input could
 not be read (each is named on stderr with the reason; the others are
 measured) or the arguments are wrong (before any file is written), 1 for an
-internal error, 130 when interrupted and 143 when terminated (SIGTERM). The
+internal error or a file system that refuses a write (a full disk: named on
+stderr), 130 when interrupted and 143 when terminated (SIGTERM). The
 rows go to ``OUT.partial``, renamed over ``OUT`` only when the run ends: a run
 that stops leaves ``OUT`` as it was and its whole rows in ``OUT.partial``,
 where ``--resume`` goes on.
@@ -37,6 +38,7 @@ import tempfile
 import threading
 import tomllib
 import traceback
+import warnings
 from pathlib import Path
 
 import cv2
@@ -219,6 +221,8 @@ def _tint(text: str):
             raise ValueError
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected A,B (two numbers, CIE a* and b*), got {text!r}") from None
+    if max(abs(a), abs(b)) > 128:   # no 8-bit colour has a* or b* beyond [-128, 128]: no pixel would be plant
+        raise argparse.ArgumentTypeError(f"CIE a* and b* of 8-bit colours lie within [-128, 128], got {text!r}")
     return a, b
 
 
@@ -383,6 +387,8 @@ OVERLAY_MANIFEST = ".rowlib-overlays"
 _FORMULA_START = ("=", "+", "-", "@", "'")
 #: Bytes that temporary names add to a file name: mkstemp's "." + name + "." + 8 characters + ".tmp" (+ ".mp4").
 _TMP_NAME_EXTRA = 14
+#: Names of video files that --overlay does not write (it would take them for folders of PNGs).
+_OTHER_VIDEO_SUFFIXES = (".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 _MP4_TMP_NAME_EXTRA = 18
 
 
@@ -502,16 +508,23 @@ class _CsvOut:
         self.path, self.n, self.from_partial = path, 0, from_partial
         if path is None:
             self.partial, self.f = None, sys.stdout
-            self.f.write(_format_row(HEADER))
+            self._put(_format_row(HEADER))
             return
         self.partial = partial_path(path)
         start = kept or _format_row(HEADER)
         atomic_write(self.partial, lambda tmp: tmp.write_text(start, encoding="utf-8", newline=""))
         self.f = open(self.partial, "a", encoding="utf-8", newline="")
 
+    def _put(self, text: str):
+        try:
+            self.f.write(text)
+            self.f.flush()
+        except OSError as exc:      # a full disk, a closed pipe: named, not an internal error
+            raise OSError(exc.errno, exc.strerror, "standard output" if self.partial is None else
+                          str(self.partial)) from None
+
     def write(self, values):
-        self.f.write(_format_row(values))
-        self.f.flush()
+        self._put(_format_row(values))
         self.n += 1
 
     def commit(self):
@@ -838,6 +851,21 @@ def _is_input(path: Path, files: set) -> bool:
     return (st.st_dev, st.st_ino) in files
 
 
+def _check_replaceable_csv(path: Path):
+    """With --overwrite: ``path``, where it exists and is not empty, begins with rowlib's header line."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_format_row(HEADER)))
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise UsageError(f"--overwrite: cannot read {path} ({exc.strerror or exc})") from None
+    if head and head != _format_row(HEADER).encode():
+        raise UsageError(f"--overwrite: {path} is not a rowlib measure CSV (it does not begin with the header line "
+                         f"{_format_row(HEADER).strip()!r}): rowlib replaces only its own results; it is left as "
+                         f"it is: move it or give another name")
+
+
 def _check_outputs(args, out: Path | None, overlay: Path | None, sources) -> tuple[Path | None, Path | None, dict]:
     """Refuse outputs that would lose data or could not be written, before any file is created.
 
@@ -852,6 +880,9 @@ def _check_outputs(args, out: Path | None, overlay: Path | None, sources) -> tup
                 raise UsageError(f"--out {path} is one of the inputs: give another file name")
         if os.path.lexists(partial) and not partial.is_file():
             raise UsageError(f"--out {out}: {partial} is in the way and is not a regular file")
+        if args.overwrite:
+            for path in (out, partial):
+                _check_replaceable_csv(path)
         if not (args.resume or args.overwrite):
             if out.exists():
                 raise UsageError(f"{out} exists: pass --resume to measure only the frames it lacks, or --overwrite "
@@ -862,6 +893,11 @@ def _check_outputs(args, out: Path | None, overlay: Path | None, sources) -> tup
     stems = {}
     if overlay is None:
         return out, overlay, stems
+    if out is not None and os.path.abspath(os.path.realpath(overlay)) in {str(out), str(partial_path(out))}:
+        raise UsageError(f"--overlay {overlay} is the --out file: give the overlays another name")
+    if overlay.suffix.lower() in _OTHER_VIDEO_SUFFIXES:
+        raise UsageError(f"--overlay {overlay}: rowlib writes a video overlay as .mp4 only; give a .mp4 name, or a "
+                         f"folder name for one PNG per frame")
     if overlay.suffix.lower() == ".mp4":
         if args.resume:
             raise UsageError(f"--resume cannot append to the video {overlay}; use --overlay DIR for PNG frames")
@@ -946,7 +982,10 @@ def _measure(args) -> int:
         options = {"lines": lines} if args.method == "pattern" else {}
         if args.plant_size == "auto":
             options["plant_size"] = "auto"
-        guidance = Guidance(camera, crop, method=args.method, target_ab=args.tint, **options)
+        with warnings.catch_warnings(record=True) as caught:   # a method's warning is a note (none with --quiet)
+            warnings.simplefilter("always")
+            guidance = Guidance(camera, crop, method=args.method, target_ab=args.tint, **options)
+        notes += [str(w.message) for w in caught]
     except ValueError as exc:
         raise UsageError(f"cannot set up the {args.method} method for this camera and crop: {exc}") from None
 
@@ -1211,9 +1250,21 @@ def _calibrate(args) -> int:
         raise UsageError(f"--out {out} is a directory; give a camera file name")
     if out.exists() and not args.overwrite:
         raise UsageError(f"{out} exists: pass --overwrite to replace it")
+    out = _check_file_output(out, "--out", _TMP_NAME_EXTRA)
+    if out.exists():    # --overwrite: only a camera file is replaced
+        try:
+            load_camera(out)
+        except UsageError as exc:
+            raise UsageError(f"--overwrite: {out} is not a camera file rowlib reads ({exc}): rowlib replaces only "
+                             f"files of the kind it writes; it is left as it is: move it or give another name") from None
     overlay = Path(args.overlay) if args.overlay else None
-    if overlay is not None and overlay.exists() and not overlay.is_dir():
+    if overlay is not None and (_is_special(overlay) or (os.path.lexists(overlay) and not overlay.is_dir())):
         raise UsageError(f"--overlay {overlay} is a file, not a folder")
+    if overlay is not None and overlay.suffix.lower() in (".mp4",) + _OTHER_VIDEO_SUFFIXES:
+        raise UsageError(f"--overlay {overlay}: rowlib calibrate draws one PNG per frame in a folder; give a folder "
+                         f"name")
+    if overlay is not None:
+        _check_writable_folder(overlay, "--overlay", overlay)
     if (overlay is not None and overlay.is_dir() and any(not e.startswith(".") for e in os.listdir(overlay))
             and not args.overwrite):
         raise UsageError(f"the overlay folder {overlay} already holds other files: pass --overwrite to replace "
@@ -1283,6 +1334,11 @@ def main(argv=None) -> int:
         _err(f"rowlib {args.command}: interrupted before any frame was {args.command}d")
         return 143 if isinstance(exc, _Terminated) else 130
     except Exception as exc:
+        if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+            # a file system's refusal on a named file (a full disk): not a fault of rowlib's; the earlier
+            # results stay as they were
+            _err(f"rowlib {args.command}: error: {exc.strerror}: {exc.filename}")
+            return 1
         _err(f"rowlib {args.command}: internal error: {type(exc).__name__}: {exc}")
         if args.debug:
             traceback.print_exc()

@@ -13,6 +13,7 @@ import os
 import signal
 import stat
 import dataclasses
+import io
 import json
 import subprocess
 import sys
@@ -387,6 +388,57 @@ def test_refuses_existing_outputs_then_resume_and_overwrite(tmp_path, frames, ti
     assert not (tmp_path / "new.csv").exists() and sorted(p.name for p in over.iterdir()) == ["keep.txt"]
 
 
+def test_overwrite_replaces_only_rowlibs_own_csv(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    for name, text in (("keep.txt", "x\n"), ("keep.csv", "precious,data\n")):
+        out = tmp_path / name
+        out.write_text(text)
+        status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--overwrite"],
+                          capsys)
+        assert status == 2 and "not a rowlib measure CSV" in err and str(out) in err
+        assert out.read_text() == text
+    # a foreign file where the run's .partial goes is not replaced either
+    out = tmp_path / "mine.csv"
+    assert run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"], capsys)[0] == 0
+    (tmp_path / "mine.csv.partial").write_text("notes\n")
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--overwrite"], capsys)
+    assert status == 2 and "mine.csv.partial" in err and (tmp_path / "mine.csv.partial").read_text() == "notes\n"
+
+
+def test_overlay_named_as_the_csv_is_refused_before_anything_is_written(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    out = tmp_path / "o.csv"
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--overlay", out],
+                      capsys)
+    assert status == 2 and "is the --out file" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
+
+
+def test_a_full_disk_is_named_not_an_internal_error(tmp_path, frames, tint, monkeypatch, capsys):
+    import errno
+
+    write_png(tmp_path / "a.png", frames[0])
+
+    class Full(io.StringIO):
+        def write(self, text):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(sys, "stdout", Full())
+    status = main(["measure", str(tmp_path / "a.png"), "--crop", "maize", "--out", "-", tint_arg(tint)])
+    err = capsys.readouterr().err
+    assert status == 1 and "No space left on device: standard output" in err and "internal error" not in err
+
+
+def test_a_methods_warning_is_a_note_and_quiet_silences_it(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    # maize from the paper's camera: "auto" cannot search its whole range of sizes and warns once
+    args = [tmp_path / "a.png", "--crop", "maize", "--plant-size", "auto", tint_arg(tint)]
+    status, err = run([*args, "--out", tmp_path / "o.csv"], capsys)
+    assert status == 0 and "rowlib measure: note: plant_size='auto'" in err and "UserWarning" not in err
+    status, err = run([*args, "--out", tmp_path / "q.csv", "--quiet"], capsys)
+    assert status == 0 and err == ""
+
+
 def test_resume_refuses_a_foreign_csv(tmp_path, frames, tint, capsys):
     write_png(tmp_path / "a.png", frames[0])
     out = tmp_path / "other.csv"
@@ -557,6 +609,8 @@ def test_plant_size_auto_measures_as_guidance_with_automatic_templates(tmp_path,
     (["--method", "single", "--lines", "10"], "--lines is for the pattern method"),
     (["--plant-size", "0.5x0.9"], "plant_width_m must be smaller than row_spacing_m"),
     (["--resume", "--overwrite"], "not allowed with argument"),
+    (["--tint", "1000,1000"], "lie within [-128, 128]"),
+    (["--overlay", "ov.avi"], "as .mp4 only"),
 ])
 def test_bad_arguments_exit_2(tmp_path, frames, args, message, capsys):
     write_png(tmp_path / "a.png", frames[0])
@@ -709,7 +763,7 @@ def test_a_run_that_stops_leaves_the_previous_output_as_it_was(tmp_path, frames,
 def test_a_replaced_output_keeps_its_permissions(tmp_path, frames, tint, capsys):
     write_png(tmp_path / "a.png", frames[0])
     out = tmp_path / "out.csv"
-    out.write_text("old")
+    out.write_text(",".join(HEADER) + "\n")      # an earlier run's CSV, without rows
     out.chmod(0o640)
     assert run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overwrite"],
                capsys)[0] == 0
@@ -998,13 +1052,40 @@ def load_camera_file(path):
 def test_calibrate_never_replaces_a_camera_file_without_overwrite(tmp_path, unseen_mount, capsys):
     _, root, _ = unseen_mount
     out = tmp_path / "camera.toml"
-    out.write_text("height_m = 1.0\n")
+    earlier = 'height_m = 1.0\ntilt_deg = 40.0\nfov_deg = [45.0, 60.0]\nsize = [240, 320]\n'
+    out.write_text(earlier)
     frames = sorted((root / "field").glob("*.png"))[:3]
     status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out], capsys)
-    assert status == 2 and "exists: pass --overwrite" in err and out.read_text() == "height_m = 1.0\n"
+    assert status == 2 and "exists: pass --overwrite" in err and out.read_text() == earlier
     status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out, "--overwrite"], capsys)
     assert status == 0, err
     assert load_camera_file(out).dist == (0.0,) * 5          # no --dist: an ideal lens, as the file says
+
+
+def test_calibrate_overwrite_replaces_only_a_camera_file(tmp_path, unseen_mount, capsys):
+    _, root, _ = unseen_mount
+    out = tmp_path / "keep.toml"
+    out.write_text("precious = 'toml'\n")
+    frames = sorted((root / "field").glob("*.png"))[:3]
+    status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out, "--overwrite"], capsys)
+    assert status == 2 and "not a camera file rowlib reads" in err and out.read_text() == "precious = 'toml'\n"
+
+
+def test_calibrate_refuses_outputs_it_cannot_write_before_reading_a_frame(tmp_path, unseen_mount, monkeypatch,
+                                                                          capsys):
+    import rowlib.cli as cli
+
+    _, root, _ = unseen_mount
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    read = []
+    monkeypatch.setattr(cli, "open_inputs", lambda *a, **k: read.append(1) or ([], []))
+    for args, option in ((["--out", blocker / "camera.toml"], "--out"),
+                         (["--out", tmp_path / "camera.toml", "--overlay", blocker / "ov"], "--overlay"),
+                         (["--out", tmp_path / "camera.toml", "--overlay", tmp_path / "ov.mp4"], "--overlay")):
+        status, text, err = calibrate([root / "field", "--crop", "soybean", *args], capsys)
+        assert status == 2 and f"error: {option} " in err, err
+    assert not read and sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
 def test_calibrate_refuses_frames_without_rows_by_name_and_writes_nothing(tmp_path, unseen_mount, capsys):

@@ -137,8 +137,14 @@ def _add_noise_u8_numpy(rgb, rng, sigma):
     return np.clip(rgb + noise, 0, 255).astype(np.uint8)
 
 
+def _probe():   # a function of this file, for jit_options
+    return 0
+
+
 if HAVE_NUMBA:
-    _JIT = dict(nogil=True, cache=True, boundscheck=False)
+    from .._kernels import jit_options
+
+    _JIT = jit_options(_probe)
 
     @njit(**_JIT)
     def _any_opaque_numba(patch):
