@@ -17,7 +17,9 @@ internal error or a file system that refuses a write (a full disk: named on
 stderr), 130 when interrupted and 143 when terminated (SIGTERM). The
 rows go to ``OUT.partial``, renamed over ``OUT`` only when the run ends: a run
 that stops leaves ``OUT`` as it was and its whole rows in ``OUT.partial``,
-where ``--resume`` goes on.
+where ``--resume`` goes on. Beside each, ``OUT.settings.json`` (and
+``OUT.partial.settings.json``) records what its rows were measured with (the
+camera, the crop, the method's options): ``--resume`` refuses other settings.
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ from .sources import MIN_SIZE_PX, ImageFile, RosBag, Video, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
 __all__ = ["main", "build_parser", "load_camera", "load_crop", "draw_overlay", "draw_calibration", "camera_file_text",
-           "read_resume", "partial_path", "HEADER", "DEFAULT_MIN_CONFIDENCE", "ALL_LINES_MIN_CONFIDENCE",
+           "read_resume", "partial_path", "settings_path", "run_settings", "read_settings", "SETTINGS_SUFFIX",
+           "HEADER", "DEFAULT_MIN_CONFIDENCE", "ALL_LINES_MIN_CONFIDENCE",
            "FEW_LINES_MIN_CONFIDENCE", "PARTIAL_SUFFIX", "OVERLAY_MANIFEST"]
 
 #: Columns of the output CSV.
@@ -367,7 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true",
                       help="measure only the frames that OUT.csv.partial (else OUT.csv) lacks and add them; the "
-                           "file is checked first and left as it is if it is not rowlib's")
+                           "file is checked first and left as it is if it is not rowlib's, or if its rows were "
+                           f"measured with other settings (OUT.csv{SETTINGS_SUFFIX})")
     mode.add_argument("--overwrite", action="store_true",
                       help="replace OUT.csv (keeping its permissions) and the overlays rowlib wrote (listed in "
                            f"the folder's {OVERLAY_MANIFEST}); rowlib never replaces a file it did not write")
@@ -496,6 +500,64 @@ def read_resume(path) -> tuple[dict[str, set[int]], str]:
     return done, text[:kept]
 
 
+#: Beside a CSV (and its .partial), the settings its rows were measured with, as JSON: --resume checks them.
+SETTINGS_SUFFIX = ".settings.json"
+#: The key that marks a settings file as rowlib's.
+_SETTINGS_KEY = "rowlib measure settings"
+
+
+def settings_path(csv_path: Path) -> Path:
+    """The settings file beside ``csv_path`` (``OUT.csv.settings.json``)."""
+    return csv_path.with_name(csv_path.name + SETTINGS_SUFFIX)
+
+
+def run_settings(camera: Camera, crop: Crop, **options) -> dict:
+    """What a run's numbers depend on, as JSON values: the camera, the crop and the method's options."""
+    def plain(value):
+        if isinstance(value, (tuple, list, np.ndarray)):
+            return [plain(v) for v in value]
+        if isinstance(value, np.generic):
+            return value.item()
+        return value
+    data = {_SETTINGS_KEY: 1, "camera": {k: plain(v) for k, v in dataclasses.asdict(camera).items()},
+            "crop": {k: plain(v) for k, v in dataclasses.asdict(crop).items()}}
+    data |= {k: plain(v) for k, v in options.items()}
+    return json.loads(json.dumps(data))     # as a settings file reads back
+
+
+def read_settings(path: Path) -> dict | None:
+    """The settings file ``path`` (None where there is none); a file there that is not rowlib's is refused."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"cannot read {path} ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        data = json.loads(text)
+    except ValueError:
+        data = None
+    if not isinstance(data, dict) or data.get(_SETTINGS_KEY) != 1:
+        raise UsageError(f"{path} is in the way and is not a rowlib measure settings file: rowlib replaces only its "
+                         f"own files; move it")
+    return data
+
+
+def _check_resumed_settings(resumed: Path, settings: dict, notes: list):
+    """--resume: the rows of ``resumed`` were measured with ``settings`` (a note where none were recorded)."""
+    stored = read_settings(settings_path(resumed))
+    if stored is None:
+        notes.append(f"{resumed}: the settings of its rows were not recorded (an earlier rowlib): they are not "
+                     f"checked against this run's")
+        return
+    changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k)]
+    if changed:
+        detail = "; ".join(f"{k}: {json.dumps(stored.get(k))} there, {json.dumps(settings.get(k))} now"
+                           for k in changed)
+        raise UsageError(f"--resume: the rows of {resumed} were measured with other settings ({detail}): resume "
+                         f"with the same ones, or --overwrite to measure every frame again")
+
+
 class _CsvOut:
     """The CSV rows, whole and flushed one by one, to ``OUT.partial``; :meth:`commit` renames it over ``OUT``.
 
@@ -504,7 +566,7 @@ class _CsvOut:
     With ``path`` None the rows go to standard output.
     """
 
-    def __init__(self, path: Path | None, *, kept: str = "", from_partial: bool = False):
+    def __init__(self, path: Path | None, *, kept: str = "", from_partial: bool = False, settings: dict | None = None):
         self.path, self.n, self.from_partial = path, 0, from_partial
         if path is None:
             self.partial, self.f = None, sys.stdout
@@ -513,6 +575,8 @@ class _CsvOut:
         self.partial = partial_path(path)
         start = kept or _format_row(HEADER)
         atomic_write(self.partial, lambda tmp: tmp.write_text(start, encoding="utf-8", newline=""))
+        text = json.dumps(settings or {}, indent=1) + "\n"
+        atomic_write(settings_path(self.partial), lambda tmp: tmp.write_text(text, encoding="utf-8"))
         self.f = open(self.partial, "a", encoding="utf-8", newline="")
 
     def _put(self, text: str):
@@ -539,6 +603,7 @@ class _CsvOut:
             mode = 0o666 & ~_umask()
         os.chmod(self.partial, mode)
         os.replace(self.partial, self.path)
+        os.replace(settings_path(self.partial), settings_path(self.path))
 
     def abandon(self):
         """The run stopped: ``OUT`` stays as it was; ``OUT.partial`` keeps its rows unless it has none new."""
@@ -548,6 +613,7 @@ class _CsvOut:
         self.f.close()
         if self.n == 0 and not self.from_partial:
             self.partial.unlink(missing_ok=True)
+            settings_path(self.partial).unlink(missing_ok=True)
 
     def kept_partial(self) -> bool:
         return self.partial is not None and self.partial.exists()
@@ -873,7 +939,7 @@ def _check_outputs(args, out: Path | None, overlay: Path | None, sources) -> tup
     """
     files, folders = _input_places(args.inputs, sources)
     if out is not None:
-        out = _check_file_output(out, "--out", len(PARTIAL_SUFFIX) + _TMP_NAME_EXTRA)
+        out = _check_file_output(out, "--out", len(PARTIAL_SUFFIX) + len(SETTINGS_SUFFIX) + _TMP_NAME_EXTRA)
         partial = partial_path(out)
         for path in (out, partial):
             if _is_input(path, files):
@@ -1008,11 +1074,18 @@ def _measure(args) -> int:
     notes += input_notes
     out, overlay_path, stems = _check_outputs(args, out, overlay_path, sources)
     done, kept, from_partial = {}, "", False
+    settings = run_settings(camera, crop, method=args.method, lines="all" if lines is None else lines,
+                            plant_size=args.plant_size, tint=args.tint, min_confidence=min_conf,
+                            offset_filter=args.offset_filter, fps=args.fps, mask_frames=args.mask_frames)
+    if out is not None:
+        for path in (out, partial_path(out)):
+            read_settings(settings_path(path))      # refuses a file there that rowlib did not write
     if args.resume and out is not None:
         # go on with the rows of a run that did not end, else with OUT; both read and checked, never changed
         resumed = next((p for p in (partial_path(out), out) if p.exists()), None)
         if resumed is not None:
             done, kept = read_resume(resumed)
+            _check_resumed_settings(resumed, settings, notes)
             from_partial = resumed != out
 
     total = sum(len(s) for s in sources) - sum(len(done.get(s.name, ())) for s in sources if not s.live)
@@ -1026,7 +1099,7 @@ def _measure(args) -> int:
         from tqdm import tqdm
         bar = tqdm(total=total or None, unit="frame", file=sys.stderr, dynamic_ncols=True)
 
-    csv_out = _CsvOut(out, kept=kept, from_partial=from_partial)
+    csv_out = _CsvOut(out, kept=kept, from_partial=from_partial, settings=settings)
     overlay = None
     n_ok = n_accepted = n_bad = 0
     warned_aspect = False

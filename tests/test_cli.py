@@ -439,6 +439,35 @@ def test_a_methods_warning_is_a_note_and_quiet_silences_it(tmp_path, frames, tin
     assert status == 0 and err == ""
 
 
+def test_resume_goes_on_only_with_the_settings_the_rows_were_measured_with(tmp_path, frames, tint, capsys):
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(3):
+        write_png(d / f"f{i}.png", frames[i])
+    out = tmp_path / "run.csv"
+    common = ["--out", out, tint_arg(tint), "--quiet"]
+    assert run([d, "--crop", "maize", "--max-frames", "2", *common], capsys)[0] == 0
+    settings = json.loads((tmp_path / "run.csv.settings.json").read_text())
+    assert settings["crop"]["row_spacing_m"] == 0.75 and settings["method"] == "pattern" and settings["lines"] == 20
+    before = out.read_bytes()
+    status, err = run([d, "--crop", "soybean", *common, "--resume"], capsys)
+    assert status == 2 and "other settings (crop: " in err and "--overwrite" in err and out.read_bytes() == before
+    status, err = run([d, "--crop", "maize", "--min-confidence", "0.5", *common, "--resume"], capsys)
+    assert status == 2 and "min_confidence: " in err and out.read_bytes() == before
+    assert run([d, "--crop", "maize", *common, "--resume"], capsys)[0] == 0
+    assert len(read_rows(out)) == 3
+    # a CSV of an earlier rowlib, without its settings: resumed, with a note that they are not checked
+    (tmp_path / "run.csv.settings.json").unlink()
+    write_png(d / "f3.png", frames[0][::-1].copy())   # one frame more
+    status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint), "--resume"], capsys)
+    assert status == 0 and "were not recorded" in err and len(read_rows(out)) == 4
+    # a file in the settings' place that rowlib did not write is refused, and left as it is
+    (tmp_path / "run.csv.settings.json").write_text("my notes\n")
+    status, err = run([d, "--crop", "maize", *common, "--overwrite"], capsys)
+    assert status == 2 and "not a rowlib measure settings file" in err
+    assert (tmp_path / "run.csv.settings.json").read_text() == "my notes\n"
+
+
 def test_resume_refuses_a_foreign_csv(tmp_path, frames, tint, capsys):
     write_png(tmp_path / "a.png", frames[0])
     out = tmp_path / "other.csv"
@@ -756,8 +785,10 @@ def test_a_run_that_stops_leaves_the_previous_output_as_it_was(tmp_path, frames,
     else:
         assert f"{out} is as it was; {partial} holds the 2 frames measured so far" in err
         assert [Path(r["source"]).name for r in read_rows(partial)] == ["f0.png", "f1.png"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["in", "out.csv"] + ([] if first_frame else
-                                                                                      ["out.csv.partial"]))
+    # each CSV with the settings of its rows beside it
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["in", "out.csv", "out.csv.settings.json"]
+        + ([] if first_frame else ["out.csv.partial", "out.csv.partial.settings.json"]))
 
 
 def test_a_replaced_output_keeps_its_permissions(tmp_path, frames, tint, capsys):
