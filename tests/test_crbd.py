@@ -698,13 +698,27 @@ def test_the_halves_agreement_is_eq2_lowered_by_the_halves_offsets(yawed_photos,
     rgb, _ = yawed_photos[0]
     pred = crbd.predict_with_method(rgb, "pattern")
     value = compare.halves_agreement(pred)
-    assert 0.0 < value <= pred.confidence
+    assert 0.0 < value <= pred.measurement.confidence         # of Eq. (2), the method's own
     assert compare.halves_agreement(dataclasses.replace(pred, measurement=Measurement(0.0, 0.0))) == 0.0
     # halves whose offsets are half a row spacing apart agree not at all
     offsets = iter([0.0, crbd.NOMINAL_CROP.row_spacing_m / 2])
     monkeypatch.setattr("rowlib.pattern.PatternMatcher.measure",
                         lambda self, mask: Measurement(next(offsets), 0.5))
     assert compare.halves_agreement(pred) == 0.0
+
+
+def test_the_calibrated_pipelines_confidence_is_the_methods_times_the_calibrations_fit(yawed_photos):
+    import dataclasses
+
+    rgb, _ = yawed_photos[0]
+    pred = crbd.predict_with_method(rgb, "pattern")
+    residual = pred.mount.residual_px
+    assert pred.mount.status == "used" and residual > 0
+    assert pred.confidence == pytest.approx(pred.measurement.confidence * np.exp(-residual / crbd.FIT_TRUST_PX))
+    # straight rows that fit exactly keep the method's confidence; a refused mount (no fit) gives 0
+    exact = dataclasses.replace(pred, mount=dataclasses.replace(pred.mount, residual_px=0.0))
+    assert exact.confidence == pred.measurement.confidence
+    assert dataclasses.replace(pred, mount=dataclasses.replace(pred.mount, residual_px=float("nan"))).confidence == 0.0
 
 
 def test_predict_method_writes_rows_and_confidences_and_selfcal_removes_them(tmp_path, yawed_photos, capsys):
@@ -781,3 +795,14 @@ def test_predict_plant_size_option(tmp_path, yawed_photos, capsys):
     assert confidences["nominal"] != confidences["auto"]
     status, out, err = cli(capsys, "predict", images, tmp_path / "x", "--method", "single", "--plant-size", "auto")
     assert status == 2 and "--plant-size is for --method pattern" in err and not (tmp_path / "x").exists()
+
+
+def test_the_registered_rule_replaces_eq2_only_by_a_margin_on_the_scenes():
+    from rowlib.study.crbd import compare
+
+    assert compare.fit_trust(0.0, 2.0) == 1.0 and compare.fit_trust(float("nan"), 2.0) == 0.0
+    assert abs(compare.fit_trust(2.0, 2.0) - np.exp(-1.0)) < 1e-12
+    rho = {"eq2": 0.33, "agreement": 0.9, "fit_1": 0.34, "fit_2": 0.345, "fit_4": 0.30, "fit_8": 0.33}
+    assert compare.choose_confidence(rho) == "eq2"            # 0.015 above: not enough; agreement is no candidate
+    rho["fit_4"] = 0.36
+    assert compare.choose_confidence(rho) == "fit_4"

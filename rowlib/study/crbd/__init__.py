@@ -66,7 +66,7 @@ from .files import (
 from .predictors import (
     segment_crbd, predict_rows, fit_image, rows_from_fit, PredictReport, predict_files, predict_folder,
     plant_fraction, evaluate, anomaly_confidences, rotate_image, crossed_sowing, METHODS, NOMINAL_CROP,
-    NOMINAL_FOV_DEG, MethodPrediction, predict_with_method, CONFIDENCE_NAME,
+    NOMINAL_FOV_DEG, MethodPrediction, predict_with_method, CONFIDENCE_NAME, FIT_TRUST_PX, fit_trust,
 )
 from .compare import METHOD_VARIANTS, compare_methods, method_summary
 from .cli import main
@@ -108,6 +108,8 @@ __all__ = [
     "missing_reason",
     "CRBD_ENV",
     "plant_fraction",
+    "FIT_TRUST_PX",
+    "fit_trust",
     "evaluate",
     "anomaly_confidences",
     "cumulative_histogram",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -77,13 +78,21 @@ def _cmd_score(args) -> int:
 
 
 def _cmd_confidence(args) -> int:
-    from .compare import confidence_candidates, confidence_rho
+    from .compare import choose_confidence, confidence_candidates, confidence_rho
 
-    for root in args.roots:
+    for i, root in enumerate(args.roots):
         table = confidence_candidates(root)
         rho = confidence_rho(table)
         print(f"{root}: {len(table)} photographs, mean CRDA {table['crda'].mean():.3f}; Spearman's rho with CRDA: "
               + ", ".join(f"{name} {value:.4f}" for name, value in rho.items()))
+        if i == 0:
+            print(f"chosen on {root} (data/crbd/confidence_protocol.md): {choose_confidence(rho)}")
+        if args.table_dir:
+            from ..._io import atomic_write
+
+            name = Path(root).resolve().name or "root"
+            atomic_write(Path(args.table_dir) / f"confidence_candidates_{name}.csv",
+                         lambda p, t=table: t.to_csv(p, index=False))
     return 0
 
 
@@ -121,7 +130,8 @@ def main(argv=None) -> int:
     p.add_argument("--method", choices=METHODS, default="selfcal",
                    help="selfcal: the self-calibrating template search (default); pattern, single, multiband: "
                    "the paper's methods, on a camera calibrated from each photograph's own rows (rowlib.mount), "
-                   "also writing OUT_DIR/confidence.tsv")
+                   "also writing OUT_DIR/confidence.tsv (the method's confidence times exp(-residual / 2 px) of "
+                   "the calibration's straight-row fit, chosen on the twin scenes)")
     p.add_argument("--lines", choices=("all", "20", "10"), help="image lines of --method pattern (default all)")
     p.add_argument("--plant-size", choices=PLANT_SIZES, help="plant volume of --method pattern's templates: the "
                    "crop's (nominal, the default) or estimated from each photograph (auto)")
@@ -138,14 +148,17 @@ def main(argv=None) -> int:
                    help="when some files have no partner, score the pairs that exist (the missing files are "
                    "still listed on stderr, the exit status stays 0)")
     s.set_defaults(func=_cmd_score)
-    c = sub.add_parser("confidence", help="Pattern/All Lines: Spearman's rho of CRDA with Eq. (2) and with the "
-                       "halves' agreement (issue 28's pre-registered comparison)",
-                       description="For each ROOT (a folder with Images/ and GT/ in CRBD's format, e.g. CRBD's "
-                       "split or the twin scenes of make scenes), run the pattern method on every photograph's "
-                       "calibrated camera and print Spearman's rho between CRDA and two confidences: Eq. (2), and "
-                       "Eq. (2) times the agreement of the offsets of the image's two halves "
-                       "(rowlib.study.crbd.compare.halves_agreement).")
-    c.add_argument("roots", nargs="+", help="folders with Images/ and GT/")
+    c = sub.add_parser("confidence", help="Pattern/All Lines: Spearman's rho of CRDA with the pre-registered "
+                       "candidate confidences of issue 28 (data/crbd/confidence_protocol.md)",
+                       description="For each ROOT (a folder with Images/ and GT/ in CRBD's format, e.g. the twin "
+                       "scenes of make scenes, then CRBD's split), run the pattern method on every photograph's "
+                       "calibrated camera and print Spearman's rho between CRDA and each candidate: Eq. (2), "
+                       "Eq. (2) times the agreement of the offsets of the image's two halves, and Eq. (2) times "
+                       "exp(-residual / r0) of the calibration's straight-row fit (rowlib.study.crbd.compare); "
+                       "the choice of data/crbd/confidence_protocol.md is made on the first ROOT.")
+    c.add_argument("roots", nargs="+", help="folders with Images/ and GT/ (the first: where the choice is made)")
+    c.add_argument("--table-dir", default=None, help="also write each ROOT's per-photograph table there, "
+                   "confidence_candidates_<ROOT name>.csv")
     c.set_defaults(func=_cmd_confidence)
     args = parser.parse_args(argv)
     try:

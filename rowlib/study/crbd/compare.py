@@ -19,7 +19,7 @@ import numpy as np
 
 from ..results import TABLES_DIR
 from .files import crda, ground_truth_path, list_images, read_ground_truth, read_image
-from .predictors import _package
+from .predictors import _package, fit_trust
 
 __all__ = ["METHOD_VARIANTS", "K_FOLDS", "compare_methods", "method_summary", "halves_agreement",
            "confidence_candidates", "confidence_rho"]
@@ -157,7 +157,8 @@ def halves_agreement(pred) -> float:
     pattern), the result is ``confidence * max(0, 1 - d)``: curved or yawed
     rows, which CRDA penalises, move the halves apart. No free parameter.
     """
-    if pred.confidence == 0.0:
+    eq2 = pred.measurement.confidence
+    if eq2 == 0.0:
         return 0.0
     matcher = pred.algorithm
     h = pred.mask.shape[0] // 2
@@ -168,14 +169,26 @@ def halves_agreement(pred) -> float:
     if not (np.isfinite(o_up) and np.isfinite(o_low)):
         return 0.0
     d = abs(o_up - o_low) / (matcher.crop.row_spacing_m / 2)
-    return float(pred.confidence * max(0.0, 1.0 - d))
+    return float(eq2 * max(0.0, 1.0 - d))
+
+
+#: The calibration's straight-row fit residuals (pixels) of the candidates ``fit_r0`` (data/crbd/confidence_protocol.md).
+FIT_SCALES_PX = (1.0, 2.0, 4.0, 8.0)
+#: The margin of rho by which a candidate must beat Eq. (2) on the twin scenes to replace it.
+RHO_MARGIN = 0.02
 
 
 def confidence_candidates(root, *, progress=None):
-    """Pattern/All Lines on every photograph of ``root`` (``Images/`` and ``GT/``): CRDA, Eq. (2) and
-    :func:`halves_agreement` per image (``image, crda, eq2, agreement``), for the pre-registered choice
-    between the two on the twin scenes of ``make scenes`` (issue 28). Every photograph gets a result: one
-    whose mount is refused is read on the paper's camera with confidence 0 (:func:`predict_with_method`)."""
+    """Pattern/All Lines on every photograph of ``root`` (``Images/`` and ``GT/``): CRDA and the candidate confidences.
+
+    Columns ``image, crda, residual_px`` (the calibration's straight-row fit
+    residual), ``eq2`` (Eq. (2)), ``agreement`` (:func:`halves_agreement`, the
+    first comparison) and ``fit_<r0>`` for each r0 of :data:`FIT_SCALES_PX`
+    (Eq. (2) times :func:`~.predictors.fit_trust`): the pre-registered choices of issue 28
+    (``data/crbd/confidence_protocol.md``), made on the twin scenes of ``make
+    scenes``. Every photograph gets a result: one whose mount is refused is
+    read on the paper's camera with confidence 0 (:func:`predict_with_method`).
+    """
     import pandas as pd
 
     pkg = _package()
@@ -185,8 +198,11 @@ def confidence_candidates(root, *, progress=None):
         rgb = read_image(path)
         gt = read_ground_truth(ground_truth_path(f"{root}/GT", n), height_px=rgb.shape[0])
         pred = pkg.predict_with_method(rgb, "pattern")
-        rows.append(dict(image=n, crda=crda(pred.rows_x, gt), eq2=pred.confidence,
-                         agreement=halves_agreement(pred)))
+        residual, eq2 = float(pred.mount.residual_px), pred.measurement.confidence
+        row = dict(image=n, crda=crda(pred.rows_x, gt), residual_px=residual, eq2=eq2,
+                   agreement=halves_agreement(pred))
+        row |= {f"fit_{r0:g}": eq2 * fit_trust(residual, r0) for r0 in FIT_SCALES_PX}
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -194,4 +210,13 @@ def confidence_rho(table) -> dict:
     """Spearman's rho between CRDA and each candidate confidence of a :func:`confidence_candidates` table."""
     from scipy.stats import spearmanr
 
-    return {c: float(spearmanr(table[c], table["crda"]).statistic) for c in ("eq2", "agreement")}
+    names = ["eq2", "agreement"] + [f"fit_{r0:g}" for r0 in FIT_SCALES_PX]
+    return {c: float(spearmanr(table[c], table["crda"]).statistic) for c in names if c in table}
+
+
+def choose_confidence(rho: dict) -> str:
+    """The rule of ``data/crbd/confidence_protocol.md`` on the twin scenes' rho: the best ``fit_<r0>``
+    replaces ``eq2`` only if its rho is above Eq. (2)'s by more than :data:`RHO_MARGIN`."""
+    fits = {k: v for k, v in rho.items() if k.startswith("fit_")}
+    best = max(fits, key=fits.get)
+    return best if fits[best] > rho["eq2"] + RHO_MARGIN else "eq2"

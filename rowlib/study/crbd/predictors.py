@@ -182,8 +182,9 @@ class MethodPrediction:
     rows_x : (H, 3) float ndarray
         The three central straight rows of the best template (TMGEM's format).
     measurement : Measurement
-        The method's offset (metres, of :data:`NOMINAL_CROP`) and Eq. (2)
-        confidence; the confidence is 0 when the calibration found no rows
+        The method's offset (metres, of :data:`NOMINAL_CROP`) and its own
+        confidence (Eq. (2) for the pattern method, Eq. (1) for the
+        histograms); the confidence is 0 when the calibration found no rows
         (the method then ran on a camera no row vouched for).
     mount : rowlib.mount.FrameMount
         The photograph's calibration (its status says whether it was refused).
@@ -205,8 +206,21 @@ class MethodPrediction:
 
     @property
     def confidence(self) -> float:
-        """The measurement's confidence."""
-        return self.measurement.confidence
+        """The calibrated pipeline's confidence: the method's, times how well straight rows fit the photograph
+        the camera was calibrated from, ``exp(-residual_px / FIT_TRUST_PX)`` (beyond the paper; chosen on the
+        twin scenes, ``data/crbd/confidence_protocol.md``)."""
+        return self.measurement.confidence * fit_trust(self.mount.residual_px, FIT_TRUST_PX)
+
+
+#: The scale of the calibration's trust in :attr:`MethodPrediction.confidence`, pixels of the straight-row fit's
+#: residual: chosen among 1, 2, 4 and 8 on the 500 twin scenes of ``make scenes`` by Spearman's rho with CRDA
+#: (Pattern/All Lines; ``python -m rowlib.study.crbd confidence results/scenes``).
+FIT_TRUST_PX = 2.0
+
+
+def fit_trust(residual_px: float, r0_px: float) -> float:
+    """exp(-residual_px / r0_px): how well straight rows fit the photograph the camera was calibrated from (0 for NaN)."""
+    return float(np.exp(-residual_px / r0_px)) if np.isfinite(residual_px) else 0.0
 
 
 def _template_rows(camera: Camera, crop: Crop, offset_m: float, R, height_px: int) -> np.ndarray:
@@ -361,8 +375,9 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         paper's methods on a camera calibrated from each photograph
         (:func:`predict_with_method`); these also write
         ``out_dir/confidence.tsv`` (:data:`CONFIDENCE_NAME`: each result's
-        name, the method's confidence and the calibration's status), which a
-        self-calibrating run into the same folder deletes.
+        name, the calibrated pipeline's confidence
+        (:attr:`MethodPrediction.confidence`) and the calibration's status),
+        which a self-calibrating run into the same folder deletes.
     lines : int, optional
         Image lines of the pattern method (None: all).
     plant_size : {"nominal", "auto"}
