@@ -28,6 +28,7 @@ import json, time
 import numpy as np
 from rowlib import Camera, Crop, Guidance, _colour_table
 Guidance(Camera.paper().resized((240, 320)), Crop.maize(), target_ab=(-45.0, 40.0))   # the one-time passes
+# a checkout from before clear_tables (24d2069 and earlier) cached its tables with functools.lru_cache
 clear = getattr(_colour_table, "clear_tables", None) or _colour_table._cached_bits.cache_clear
 clear()
 walk = [(-45.0 + 0.9 * i, 40.0 + 2.5 * (i % 3)) for i in range(10)] + [(-20.0, 10.0), (-60.0, 55.0), (-35.0, 30.0)]
