@@ -39,8 +39,9 @@ samples: $(STAMP)  ## regenerate the sample frames of data/samples/ (the README'
 scenes: $(STAMP)  ## render 500 CRBD-like twin scenes with ground truth into results/scenes/ (seeded; about 1.3 min of processor time)
 	$(PY) -m rowlib.study.scenes results/scenes --n 500 --seed 0 --overwrite
 
-tune: $(STAMP)  ## tune the self-calibrating method on the twin scenes, cross-validate on CRBD's tuning split: results/tables/tuning_*.csv
+tune: $(STAMP)  ## tune the self-calibrating method on the twin scenes, cross-validate on CRBD's tuning split: results/tables/tuning_*.csv; the calibrated methods' thresholds: calibrated_thresholds.csv
 	$(PY) -m rowlib.study.tuning results/scenes
+	$(PY) -m rowlib.study.crbd thresholds results/scenes
 
 figures: $(STAMP)  ## execute every notebook, then write results/README.md; one row per run in results/runs.csv
 	@$(if $(DRYRUN),,$(RUNLOG) figures -- )$(MAKE) --no-print-directory results/README.md

@@ -806,3 +806,27 @@ def test_the_registered_rule_replaces_eq2_only_by_a_margin_on_the_scenes():
     assert compare.choose_confidence(rho) == "eq2"            # 0.015 above: not enough; agreement is no candidate
     rho["fit_4"] = 0.36
     assert compare.choose_confidence(rho) == "fit_4"
+
+
+def test_method_summary_reports_the_share_accepted_at_the_scenes_threshold(tmp_path):
+    import shutil
+
+    import pandas as pd
+    from rowlib.study.crbd import compare
+
+    for name in ("confidence_thresholds.csv", "tuning_confidence.csv"):
+        shutil.copy(crbd.REPO_ROOT / "results" / "tables" / name, tmp_path / name)
+    per_image = pd.DataFrame(dict(method=["Pattern, All Lines"] * 4 + ["self-calibrating pattern"] * 4,
+                                  image=[1, 2, 3, 4] * 2, fold=[1, 2, 3, 4] * 2,
+                                  crda=[0.9, 0.8, 0.4, 0.3] * 2, confidence=[0.05, 0.04, 0.01, 0.0] * 2,
+                                  mount=["used"] * 4 + [""] * 4))
+    summary = compare.method_summary(per_image, tables_dir=tmp_path)      # no table of the scenes' thresholds
+    assert np.isnan(summary.loc["Pattern, All Lines", "threshold_scenes"])
+    row = summary.loc["self-calibrating pattern"]
+    assert row.threshold_scenes == row.threshold and row.accepted_share_scenes == row.accepted_share
+    pd.DataFrame(dict(method=["Pattern, All Lines"], threshold=[0.03])).to_csv(
+        tmp_path / compare.CALIBRATED_THRESHOLDS, index=False)
+    row = compare.method_summary(per_image, tables_dir=tmp_path).loc["Pattern, All Lines"]
+    assert row.accepted_share == 0.0                                      # notebook 06's threshold: none
+    assert row.threshold_scenes == 0.03 and row.accepted_share_scenes == 0.5
+    assert row.crda_accepted_scenes == pytest.approx(0.85)

@@ -108,6 +108,8 @@ DESCRIPTIONS = [
     ("tables/tuning_cv.csv", "make tune", "CRBD 7-fold cross-validation: per fold the parameters chosen, held-out CRDA"),
     ("tables/tuning_moved.csv", "make tune", "each parameter the search moved: CRDA with it and without it"),
     ("tables/tuning_confidence.csv", "make tune", "confidence against CRDA: rank correlation, rejection thresholds"),
+    ("tables/calibrated_thresholds.csv", "make tune",
+     "the paper's methods on calibrated cameras: each one's threshold for its confidence, chosen on the twin scenes"),
     ("tables/tuning_summary.csv", "make tune", "the tuning's headline numbers: scenes, CRBD out of fold, time"),
     ("tables/crbd_methods.csv", "08_real_images",
      "CRBD: the paper's methods (camera calibrated from each photograph) beside the self-calibrating one"),

@@ -96,6 +96,19 @@ def _cmd_confidence(args) -> int:
     return 0
 
 
+def _cmd_thresholds(args) -> int:
+    from ..._io import atomic_write
+    from ..results import TABLES_DIR
+    from .compare import CALIBRATED_THRESHOLDS, calibrated_thresholds
+
+    table = calibrated_thresholds(args.scenes_dir, n_search=args.n_search)
+    out = Path(args.out) if args.out else TABLES_DIR / CALIBRATED_THRESHOLDS
+    atomic_write(out, lambda p: table.to_csv(p, index=False))
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
+    print(f"wrote {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     """Command line: ``predict IMAGES_DIR OUT_DIR`` and ``score PRED_DIR GT_DIR``.
 
@@ -160,6 +173,16 @@ def main(argv=None) -> int:
     c.add_argument("--table-dir", default=None, help="also write each ROOT's per-photograph table there, "
                    "confidence_candidates_<ROOT name>.csv")
     c.set_defaults(func=_cmd_confidence)
+    t = sub.add_parser("thresholds", help="each calibrated method's acceptance threshold for its confidence, chosen "
+                       "on the twin scenes (data/crbd/confidence_protocol.md)",
+                       description="Run the paper's methods, each on a camera calibrated from the scene's rows, on "
+                       "the search scenes of SCENES_DIR (numbers up to --n-search) and choose each method's threshold "
+                       "by rowlib.study.tuning.choose_threshold; write results/tables/calibrated_thresholds.csv, "
+                       "which notebook 08's Table 2 reads.")
+    t.add_argument("scenes_dir", help="the twin scenes of make scenes (Images/ and GT/)")
+    t.add_argument("--n-search", type=int, default=200, help="search scenes: numbers up to this (default 200)")
+    t.add_argument("--out", default=None, help="the table to write (default results/tables/calibrated_thresholds.csv)")
+    t.set_defaults(func=_cmd_thresholds)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

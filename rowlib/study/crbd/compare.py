@@ -40,7 +40,7 @@ METHOD_VARIANTS = {
 K_FOLDS = 7
 
 
-def compare_methods(crbd_dir=None, *, variants=None, progress=None):
+def compare_methods(crbd_dir=None, *, variants=None, progress=None, numbers=None):
     """Every method of :data:`METHOD_VARIANTS` on every photograph of a CRBD folder.
 
     Parameters
@@ -51,6 +51,8 @@ def compare_methods(crbd_dir=None, *, variants=None, progress=None):
         Labels of :data:`METHOD_VARIANTS` to run (all by default).
     progress : callable, optional
         Called as ``progress(label, number)`` after each photograph.
+    numbers : collection of int, optional
+        Only the photographs of these numbers (all by default).
 
     Returns
     -------
@@ -68,6 +70,8 @@ def compare_methods(crbd_dir=None, *, variants=None, progress=None):
         raise ValueError(f"variants must be labels of METHOD_VARIANTS ({', '.join(METHOD_VARIANTS)}), got {unknown}")
     root = crbd.resolve_crbd_dir(crbd_dir)
     images = list_images(root / "Images")
+    if numbers is not None:
+        images = {n: p for n, p in images.items() if n in set(numbers)}
     rows = []
     for n, path in images.items():
         rgb = read_image(path)
@@ -84,6 +88,40 @@ def compare_methods(crbd_dir=None, *, variants=None, progress=None):
                              confidence=float(confidence), mount=status))
             if progress is not None:
                 progress(label, n)
+    return pd.DataFrame(rows)
+
+
+#: The table of :func:`calibrated_thresholds` (``make tune``), read by :func:`method_summary` where it exists.
+CALIBRATED_THRESHOLDS = "calibrated_thresholds.csv"
+
+
+def calibrated_thresholds(scenes_dir, *, n_search: int = 200, progress=None):
+    """Each calibrated method's threshold for its confidence, chosen on the twin scenes (beyond the paper).
+
+    :attr:`~.predictors.MethodPrediction.confidence` is the method's own times
+    the calibration's trust, so notebook 06's thresholds (for the methods' own
+    confidences, the camera known) do not fit it. The rule that chose the
+    self-calibrating method's threshold (:func:`rowlib.study.tuning.choose_threshold`,
+    a failure below :data:`~rowlib.study.tuning.FAIL_CRDA`) on the search
+    scenes (numbers up to ``n_search``), as ``data/crbd/confidence_protocol.md``
+    registers.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        ``method, threshold, n_scenes, fail_crda, spearman_rho``.
+    """
+    import pandas as pd
+    from scipy.stats import spearmanr
+
+    from ..tuning import FAIL_CRDA, choose_threshold
+
+    labels = [label for label, (method, _, _) in METHOD_VARIANTS.items() if method != "selfcal"]
+    per_image = compare_methods(scenes_dir, variants=labels, progress=progress, numbers=range(1, n_search + 1))
+    rows = []
+    for label, g in per_image.groupby("method", sort=False):
+        rows.append(dict(method=label, threshold=choose_threshold(g.confidence, g.crda, fail_crda=FAIL_CRDA),
+                         n_scenes=len(g), fail_crda=FAIL_CRDA, spearman_rho=spearmanr(g.confidence, g.crda)[0]))
     return pd.DataFrame(rows)
 
 
@@ -109,7 +147,8 @@ def method_summary(per_image, *, tables_dir=None):
         From :func:`compare_methods`.
     tables_dir : Path, optional
         Where ``confidence_thresholds.csv`` (notebook 06) and
-        ``tuning_confidence.csv`` (``make tune``) are; ``results/tables``.
+        ``tuning_confidence.csv`` and :data:`CALIBRATED_THRESHOLDS` (``make
+        tune``) are; ``results/tables``.
 
     Returns
     -------
@@ -122,16 +161,25 @@ def method_summary(per_image, *, tables_dir=None):
         calibration found rows), and out of fold ``oof_mean_crda`` (mean over
         the K_FOLDS folds of each held-out fold's mean; nothing is chosen on
         the other folds, see the module docstring), ``oof_fold_sd`` (the
-        spread of the fold means) and ``oof_spearman_rho`` (mean over folds).
+        spread of the fold means) and ``oof_spearman_rho`` (mean over folds);
+        then ``threshold_scenes`` (the threshold chosen on the twin's scenes,
+        :func:`calibrated_thresholds`; NaN without that table),
+        ``accepted_share_scenes`` and ``crda_accepted_scenes`` at it.
     """
     import pandas as pd
     from scipy.stats import spearmanr
 
-    thresholds = _thresholds(TABLES_DIR if tables_dir is None else tables_dir)
+    tables_dir = TABLES_DIR if tables_dir is None else tables_dir
+    thresholds = _thresholds(tables_dir)
+    path = tables_dir / CALIBRATED_THRESHOLDS
+    on_scenes = pd.read_csv(path).set_index("method")["threshold"].to_dict() if path.exists() else {}
     rows = []
     for label, g in per_image.groupby("method", sort=False):
         t = thresholds[label]
         accepted = g.confidence >= t
+        # the threshold chosen on the twin's scenes: the self-calibrating method's is already; NaN without the table
+        t_scenes = t if METHOD_VARIANTS[label][0] == "selfcal" else on_scenes.get(label, np.nan)
+        kept = g.confidence >= t_scenes
         folds = [f for _, f in g.groupby("fold")]
         fold_rho = [spearmanr(f.confidence, f.crda)[0] for f in folds if f.confidence.nunique() > 1]
         rows.append(dict(
@@ -142,6 +190,8 @@ def method_summary(per_image, *, tables_dir=None):
             oof_mean_crda=float(np.mean([f.crda.mean() for f in folds])),
             oof_fold_sd=float(np.std([f.crda.mean() for f in folds], ddof=1)),
             oof_spearman_rho=float(np.mean(fold_rho)) if fold_rho else np.nan,
+            threshold_scenes=t_scenes, accepted_share_scenes=kept.mean() if np.isfinite(t_scenes) else np.nan,
+            crda_accepted_scenes=g.crda[kept].mean() if kept.any() else np.nan,
         ))
     return pd.DataFrame(rows).set_index("method")
 
