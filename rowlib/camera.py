@@ -242,7 +242,7 @@ class Camera:
         return cls(height_m, tilt_deg, fov, (h, w), tuple(d), (fx, fy, cx, cy))
 
     @classmethod
-    def from_rows(cls, frames, crop, *, fov_deg=None, dist=None, size=None):
+    def from_rows(cls, frames, crop, *, fov_deg=None, dist=None, size=None, foliage_height_m=0.0):
         """The height and tilt of a camera measured from frames of rows on flat ground.
 
         A thin front to :func:`rowlib.mount.fit_mount` (see there and its
@@ -263,6 +263,10 @@ class Camera:
             Lens distortion, OpenCV's order; default an ideal lens.
         size : (int, int), optional
             Image size (H, W); default the frames'.
+        foliage_height_m : float
+            Height above the ground of the plants' green that the rows are
+            seen by, metres (default 0: on the ground; about half the plant
+            height for upright plants seen from the side).
 
         Returns
         -------
@@ -278,7 +282,8 @@ class Camera:
         """
         from .mount import fit_mount  # the fit needs the camera; imported here to keep one import direction
 
-        fit = fit_mount(frames, crop.row_spacing_m, fov_deg=fov_deg, dist=dist, size=size)
+        fit = fit_mount(frames, crop.row_spacing_m, fov_deg=fov_deg, dist=dist, size=size,
+                        foliage_height_m=foliage_height_m)
         return fit.camera, fit
 
     def resized(self, size) -> "Camera":

@@ -261,6 +261,16 @@ def _positive_int(text: str):
     return n
 
 
+def _metres(text: str):
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not (math.isfinite(x) and x >= 0):
+        raise argparse.ArgumentTypeError(f"expected a length in metres >= 0, got {text!r}")
+    return x
+
+
 _MEASURE_DESCRIPTION = """\
 Measure the lateral offset of the crop rows on every frame of the inputs
 (De Bortoli et al.: Lab segmentation, then XNOR template matching or a row
@@ -1264,6 +1274,10 @@ def _add_calibrate_parser(sub):
                    help="field of view, vertical and horizontal, degrees (default 45,60, the paper's)")
     p.add_argument("--dist", type=_numbers(5, "k1,k2,p1,p2,k3"), metavar="k1,k2,p1,p2,k3",
                    help="lens distortion in OpenCV's order (default: an ideal lens); with '=' when k1 is negative")
+    p.add_argument("--foliage-height", type=_metres, default=0.0, metavar="M",
+                   help="height above the ground of the plants' green that the rows are seen by, metres, added "
+                        "to the fitted height (default 0: seedlings, plants seen from above; upright plants seen "
+                        "from the side: about half their height)")
     p.add_argument("--out", required=True, metavar="CAMERA.toml", help="the camera file to write (.toml or .json)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing camera file")
     p.add_argument("--overlay", metavar="DIR", help="draw the fitted rows and vanishing point on each frame: "
@@ -1284,6 +1298,8 @@ def camera_file_text(camera: Camera, fit: MountFit, *, json_form: bool = False) 
     head = [f"# written by rowlib calibrate from {len(fit.frames)} frames ({fit.n_used} used)",
             f"# height_m +- {fit.height_se_m:.4f}, tilt_deg +- {fit.tilt_se_deg:.3f} (standard errors); "
             f"rows' yaw {fit.yaw_deg:.2f} deg, roll {fit.roll_deg:.2f} deg (not in the camera)"]
+    if fit.foliage_height_m:
+        head.append(f"# height_m above the ground: the rows' green taken {fit.foliage_height_m:g} m above it")
     body = [f"{k} = {json.dumps(v)}" for k, v in data.items()]
     return "\n".join(head + body) + "\n"
 
@@ -1369,7 +1385,8 @@ def _calibrate(args) -> int:
     if not frames:
         raise UsageError("no frame could be read: nothing to calibrate from")
     try:
-        fit = fit_mount(frames, crop.row_spacing_m, fov_deg=args.fov, dist=args.dist, names=names)
+        fit = fit_mount(frames, crop.row_spacing_m, fov_deg=args.fov, dist=args.dist, names=names,
+                        foliage_height_m=args.foliage_height)
     except ValueError as exc:
         raise UsageError(f"cannot calibrate from these frames: {exc}") from None
     camera = fit.camera

@@ -36,6 +36,12 @@ Per frame (our own; the paper assumes a known mount):
    about the principal point (the best of a bounded 1-D search) and reported,
    while the tilt and height come from the de-rolled points.
 
+The spacing gives the camera's height above the plane in which the rows'
+green lies (a point z above the ground is seen as a ground point of a camera
+z lower; the vanishing point, so the tilt, is the same for every plane): the
+ground for seedlings and plants seen from above, about half their height for
+upright plants seen from the side, which ``foliage_height_m`` adds back.
+
 Frames are combined by their median, after rejecting frames more than
 :data:`OUTLIER_Z` robust standard deviations (1.4826 times the median absolute
 deviation, floored at :data:`OUTLIER_FLOOR`) from it in tilt or log-height.
@@ -53,7 +59,7 @@ import cv2
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from ._validate import check_mask, check_positive, check_rgb
+from ._validate import check_mask, check_non_negative, check_positive, check_rgb
 from .camera import Camera
 from .segmentation import excess_green, segment_index
 from .selfcal import fit_rows, row_mask
@@ -176,6 +182,9 @@ class MountFit:
     yaw_deg, roll_deg : float
         Median yaw of the rows and roll of the camera over the used frames,
         reported only: :class:`~rowlib.camera.Camera` has neither.
+    foliage_height_m : float
+        Height above the ground at which the rows' green was taken, metres
+        (added to the fitted height; see :func:`fit_mount`).
     """
 
     camera: Camera
@@ -184,6 +193,7 @@ class MountFit:
     height_se_m: float
     yaw_deg: float
     roll_deg: float
+    foliage_height_m: float = 0.0
 
     @property
     def n_used(self) -> int:
@@ -198,7 +208,9 @@ class MountFit:
     def summary(self) -> str:
         """The fitted values with their uncertainty and the rejected frames, as text lines."""
         cam = self.camera
-        lines = [f"height_m = {cam.height_m:.3f} +- {self.height_se_m:.3f}",
+        above = (f" (the rows' green taken {self.foliage_height_m:.3f} m above the ground)"
+                 if self.foliage_height_m else "")
+        lines = [f"height_m = {cam.height_m:.3f} +- {self.height_se_m:.3f}{above}",
                  f"tilt_deg = {cam.tilt_deg:.2f} +- {self.tilt_se_deg:.2f}",
                  f"yaw_deg = {self.yaw_deg:.2f} (rows against the optical axis, median; not in the camera)",
                  f"roll_deg = {self.roll_deg:.2f} (median; not in the camera)",
@@ -344,7 +356,7 @@ def _geometry(p, row_spacing_m):
     return math.degrees(tilt), height, math.degrees(yaw)
 
 
-def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> FrameMount:
+def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0", foliage_height_m: float = 0.0) -> FrameMount:
     """The mount one frame gives, or why it gives none.
 
     Parameters
@@ -357,12 +369,17 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
         Distance between adjacent rows, metres.
     name : str
         The frame's name in the result.
+    foliage_height_m : float
+        Height above the ground of the plants' green that the rows are seen
+        by, metres (see :func:`fit_mount`); the height returned is above the
+        ground.
 
     Returns
     -------
     FrameMount
         With status ``"used"``, or ``"no rows: ..."`` / ``"impossible geometry: ..."``.
     """
+    foliage_height_m = check_non_negative(foliage_height_m, "foliage_height_m")
     mask = frame_mask(frame)
     if mask.shape != optics.size:
         raise ValueError(f"frame {name}: its size {mask.shape[0]}x{mask.shape[1]} (HxW) differs from the camera's "
@@ -437,6 +454,9 @@ def fit_frame(frame, optics: Camera, row_spacing_m: float, *, name="0") -> Frame
         t2, h2, _ = _geometry(q, row_spacing_m)
         jac[:, i] = ((t2 - tilt) / step, (h2 - height) / step)
     var = np.diag(jac @ cov[:4, :4] @ jac.T)
+    # the fit gives the camera's height above the plane of the rows' green: a point at height z is seen as a
+    # ground point of a camera z lower (the vanishing point, and so the tilt, is the same for every plane)
+    height += foliage_height_m
     common |= dict(lines=tuple(float(q) for q in p), rows=(int(k.min()), int(k.max())),
                    v_range_px=(float(v.min()), float(v.max())))
     common |= dict(tilt_deg=tilt, height_m=height, yaw_deg=yaw, tilt_se_deg=float(math.sqrt(max(var[0], 0.0))),
@@ -456,7 +476,8 @@ def _optics(frames, fov_deg, dist, size):
                   (0.0,) * 5 if dist is None else dist)
 
 
-def fit_mount(frames, row_spacing_m: float, *, fov_deg=None, dist=None, size=None, names=None) -> MountFit:
+def fit_mount(frames, row_spacing_m: float, *, fov_deg=None, dist=None, size=None, names=None,
+              foliage_height_m: float = 0.0) -> MountFit:
     """Height and tilt of a camera from frames of rows on flat ground.
 
     Parameters
@@ -473,6 +494,14 @@ def fit_mount(frames, row_spacing_m: float, *, fov_deg=None, dist=None, size=Non
         Image size (H, W); default the first frame's. Every frame must have it.
     names : sequence of str, optional
         Names of the frames in the report and the errors; default their index.
+    foliage_height_m : float
+        Height above the ground of the plants' green that the rows are seen
+        by, metres; added to the fitted height (default 0: the rows lie on
+        the ground, as seedlings and plants seen from above do). The rows'
+        spacing gives the camera's height above that plane: upright plants
+        seen from the side read a camera lower by about half their height
+        (on the twin's upright plants, 0.36-0.63 times it), so give about
+        half the plant height for them.
 
     Returns
     -------
@@ -499,7 +528,9 @@ def fit_mount(frames, row_spacing_m: float, *, fov_deg=None, dist=None, size=Non
     if len(names) != len(frames):
         raise ValueError(f"names must name every frame: {len(names)} names for {len(frames)} frames")
     optics = _optics(frames, fov_deg, dist, size)
-    fits = [fit_frame(f, optics, row_spacing_m, name=n) for f, n in zip(frames, names)]
+    foliage_height_m = check_non_negative(foliage_height_m, "foliage_height_m")
+    fits = [fit_frame(f, optics, row_spacing_m, name=n, foliage_height_m=foliage_height_m)
+            for f, n in zip(frames, names)]
     good = [f for f in fits if f.status == "used"]
     if not good:
         no_rows = all(f.status.startswith("no rows") for f in fits)
@@ -531,7 +562,7 @@ def fit_mount(frames, row_spacing_m: float, *, fov_deg=None, dist=None, size=Non
     camera = Camera(height_m, tilt_deg, optics.fov_deg, optics.size, optics.dist)
     return MountFit(camera=camera, frames=tuple(fits), tilt_se_deg=float(tilt_se), height_se_m=float(height_se),
                     yaw_deg=float(np.median([f.yaw_deg for f in used])),
-                    roll_deg=float(np.median([f.roll_deg for f in used])))
+                    roll_deg=float(np.median([f.roll_deg for f in used])), foliage_height_m=foliage_height_m)
 
 
 def row_polylines(frame: FrameMount, camera: Camera, *, n_points: int = 60):

@@ -1080,6 +1080,19 @@ def load_camera_file(path):
     return load_camera(path)
 
 
+def test_calibrate_foliage_height_raises_the_written_camera_by_it_and_says_so(tmp_path, unseen_mount, capsys):
+    _, root, _ = unseen_mount
+    frames = sorted((root / "field").glob("*.png"))[:3]
+    heights = []
+    for name, extra in (("ground.toml", []), ("raised.toml", ["--foliage-height", "0.15"])):
+        status, text, err = calibrate([*frames, "--crop", "soybean", "--out", tmp_path / name, *extra], capsys)
+        assert status == 0, err
+        heights.append(load_camera_file(tmp_path / name).height_m)
+    assert heights[1] - heights[0] == pytest.approx(0.15, abs=1e-3)
+    assert "taken 0.15 m above" in (tmp_path / "raised.toml").read_text() and "taken 0.150 m above" in text
+    assert "above the ground" not in (tmp_path / "ground.toml").read_text()
+
+
 def test_calibrate_never_replaces_a_camera_file_without_overwrite(tmp_path, unseen_mount, capsys):
     _, root, _ = unseen_mount
     out = tmp_path / "camera.toml"
@@ -1137,6 +1150,8 @@ def test_calibrate_refuses_frames_without_rows_by_name_and_writes_nothing(tmp_pa
     (["--dist", "1,2"], "expected k1,k2,p1,p2,k3"),
     (["--fov", "45,200"], "fov_deg[1] (horizontal) must be in [5, 170]"),
     (["--out", "camera.yaml"], "must end in .toml or .json"),
+    (["--foliage-height=-0.1"], "--foliage-height: expected a length in metres >= 0, got '-0.1'"),
+    (["--foliage-height", "nan"], "--foliage-height: expected a length in metres >= 0, got 'nan'"),
 ])
 def test_calibrate_bad_arguments_exit_2(tmp_path, unseen_mount, args, message, capsys):
     _, root, _ = unseen_mount

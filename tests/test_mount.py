@@ -1,5 +1,6 @@
 """Tests of rowlib.mount: the camera's height and tilt measured from the rows (and Camera.from_rows)."""
 
+import dataclasses
 import math
 
 import cv2
@@ -55,6 +56,33 @@ def test_ten_twin_frames_of_an_unseen_camera_give_tilt_within_a_degree_and_heigh
     assert abs(camera.height_m / height_m - 1) < 0.05
     assert report.n_used >= 8 and report.tilt_se_deg < 1.0 and report.height_se_m < 0.05 * height_m
     assert all(np.isfinite(f.residual_px) for f in report.frames if f.shows_rows)
+
+
+def test_rows_seen_above_the_ground_give_the_height_above_the_ground_with_their_foliage_height():
+    # rows on a plane z above the ground, seen from a camera H high, look as ground rows from H - z
+    height_m, z_m = 1.3, 0.25
+    frames = band_frames(Camera(height_m - z_m, 45.0, (45.0, 60.0), (240, 320)), 0.5)
+    ground = mount.fit_mount(frames, 0.5)
+    raised = mount.fit_mount(frames, 0.5, foliage_height_m=z_m)
+    assert ground.camera.height_m == pytest.approx(height_m - z_m, rel=0.02)
+    assert raised.camera.height_m == pytest.approx(height_m, rel=0.02)
+    for a, b in zip(ground.frames, raised.frames):   # the plane moves the height only, not its error or the tilt
+        assert b.height_m - a.height_m == pytest.approx(z_m, abs=1e-12)
+        assert (b.tilt_deg, b.tilt_se_deg, b.height_se_m) == (a.tilt_deg, a.tilt_se_deg, a.height_se_m)
+    assert raised.foliage_height_m == z_m and "taken 0.250 m above the ground" in raised.summary()
+    with pytest.raises(ValueError, match=r"foliage_height_m must be >= 0, got foliage_height_m=-0.1"):
+        mount.fit_mount(frames, 0.5, foliage_height_m=-0.1)
+
+
+def test_upright_plants_read_a_lower_camera_unless_half_their_height_is_given():
+    # upright soybean of half the nominal height seen from the side: their green lies about half their height up
+    crop = dataclasses.replace(Crop.soybean(), plant_height_m=0.15)
+    cam = Camera(1.3, 50.0, (45.0, 60.0), (240, 320), PAPER_DIST)
+    frames = twin_frames(cam, crop, 10, plants="standing")
+    ground, _ = Camera.from_rows(frames, crop, dist=PAPER_DIST)
+    raised, report = Camera.from_rows(frames, crop, dist=PAPER_DIST, foliage_height_m=crop.plant_height_m / 2)
+    assert ground.height_m / 1.3 - 1 < -0.03                  # on the ground, the fit reads the camera low
+    assert abs(raised.height_m / 1.3 - 1) < 0.05 and abs(raised.tilt_deg - 50.0) < 1.0 and report.n_used >= 8
 
 
 def test_an_outlier_frame_is_rejected_and_counted():
