@@ -102,7 +102,8 @@ class FastPath:
         self._fused = False          # numba engine, pattern method: the fused kernel (see _setup_pattern)
         h, w = algorithm.camera.size
         if numba:   # compile (or load) the kernel, and group the colours by cell for the tables, now
-            _kernels.segment_rgb(np.zeros((1, 1, 3), np.uint8), np.zeros(1 << 21, np.uint8), np.empty(1, np.uint8))
+            for frame in _warm_frames((1, 1)):
+                _kernels.segment_rgb(frame, _readonly(np.zeros(1 << 21, np.uint8)), np.empty(1, np.uint8))
             colour_index()
         else:
             self._rgba = np.empty((h, w, 4), np.uint8)
@@ -187,12 +188,13 @@ class FastPath:
             self._kernel_offsets = np.ascontiguousarray(pm.offsets_m, np.float64)
             self._kernel_uniform = np.ascontiguousarray(pm._uniform, np.bool_)
             self._kernel_banks = len(pm.size_factors)
-            frame, zeros = np.zeros((h, w, 3), np.uint8), np.zeros(1 << 21, np.uint8)   # compile or load now
-            _kernels.window_scores(frame, self._window_rows, zeros, self._kernel_k, self._kernel_d,
-                                   self._templates64, self._kernel_rows, self._kernel_xor)
-            _kernels.window_measure(frame, self._window_rows, zeros, self._kernel_k, self._kernel_d,
-                                    self._templates64, self._kernel_rows, self._kernel_xor, self._kernel_offsets,
-                                    self._kernel_uniform, self._kernel_banks)
+            zeros = _readonly(np.zeros(1 << 21, np.uint8))    # compile or load now, for the tables' read-only bits
+            for frame in _warm_frames((h, w)):
+                _kernels.window_scores(frame, self._window_rows, zeros, self._kernel_k, self._kernel_d,
+                                       self._templates64, self._kernel_rows, self._kernel_xor)
+                _kernels.window_measure(frame, self._window_rows, zeros, self._kernel_k, self._kernel_d,
+                                        self._templates64, self._kernel_rows, self._kernel_xor, self._kernel_offsets,
+                                        self._kernel_uniform, self._kernel_banks)
 
     # ------------------------------------------------------------------ per frame
     def segment(self, rgb) -> np.ndarray:
@@ -322,6 +324,18 @@ class FastPath:
             return NO_PATTERN
         self._pack(rows)
         return (from_scores or self.algorithm._from_scores)(self._scores_packed())
+
+
+def _readonly(array):
+    """``array``, read-only: numba compiles a kernel once per array type, and read-only is a type of its own."""
+    array.flags.writeable = False
+    return array
+
+
+def _warm_frames(size):
+    """Zero frames of ``size`` (H, W), writable and read-only (``np.asarray`` of a PIL image, a memory map), so
+    that both kinds of frame find the kernels compiled at construction."""
+    return np.zeros(size + (3,), np.uint8), _readonly(np.zeros(size + (3,), np.uint8))
 
 
 def _contiguous(rgb):

@@ -21,6 +21,7 @@ __all__ = [
     "check_positive",
     "check_fraction",
     "check_int",
+    "check_bool",
     "check_choice",
     "check_size",
 ]
@@ -122,6 +123,13 @@ def check_int(value, name: str, low: int, why: str = "") -> int:
         because = f" ({why})" if why else ""
         raise ValueError(f"{name} must be an int >= {low}{because}, got {name}={value!r}")
     return int(value)
+
+
+def check_bool(value, name: str) -> bool:
+    """Return ``value`` as a bool, raising unless it is True or False (a string "False" is not)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentTypeError(f"{name} must be True or False, got {name}={value!r}")
+    return bool(value)
 
 
 def check_choice(value, name: str, choices):

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from ._validate import check_finite, check_positive, check_size
+from .crop import Crop
 
 __all__ = ["Camera", "PAPER_DIST", "FOV_RANGE_DEG"]
 
@@ -45,6 +46,9 @@ FOV_RANGE_DEG = (5.0, 170.0)
 
 #: Lengths of the distortion vectors OpenCV defines (calib3d: k1 k2 p1 p2 [k3 [k4 k5 k6 [s1-s4 [tx ty]]]]).
 _OPENCV_DIST_SIZES = (4, 5, 8, 12, 14)
+
+#: The image types :meth:`Camera.undistort` and :meth:`Camera.distort` remap (``cv2.remap``'s, and bool masks).
+_REMAP_DTYPES = tuple(np.dtype(t) for t in (np.bool_, np.uint8, np.uint16, np.int16, np.float32, np.float64))
 
 # OpenCV's undistortPoints runs 5 iterations by default, which leaves errors of
 # several hundredths of a pixel in the corners of a strongly distorted lens.
@@ -136,6 +140,10 @@ class Camera:
                 ) from exc
             if fx <= 0 or fy <= 0:
                 raise ValueError(f"focal lengths must be > 0, got intrinsics={self.intrinsics!r}")
+            h, w = self.size
+            if not (0 <= cx <= w and 0 <= cy <= h):
+                raise ValueError(f"the principal point (cx, cy) = ({cx:g}, {cy:g}) must lie in the {w}x{h} image "
+                                 f"(size=(H, W)={self.size}): intrinsics=({fx:g}, {fy:g}, {cx:g}, {cy:g})")
             set_(self, "intrinsics", (fx, fy, cx, cy))
             # calibrated focal lengths: the field of view they give must be possible too
             for f, n, label in ((fy, self.size[0], "vertical"), (fx, self.size[1], "horizontal")):
@@ -150,6 +158,9 @@ class Camera:
         """Raise unless the bottom row of the image sees the ground (below the horizon)."""
         h, w = self.size
         ray = self.pixel_rays((w - 1) / 2, h - 1)
+        if not np.isfinite(ray).all():
+            raise ValueError(f"the lens distortion dist={self.dist!r} gives the bottom of the image no ray "
+                             f"(its model does not invert there): check dist")
         if not ray[2] < 0:
             above = math.degrees(math.asin(min(1.0, max(-1.0, float(ray[2])))))
             raise ValueError(
@@ -210,6 +221,9 @@ class Camera:
         height_m, tilt_deg : float
             Mounting of the camera, as in :class:`Camera`.
         """
+        if dist is None:
+            raise ValueError("dist is None: give OpenCV's distortion coefficients (k1, k2, p1, p2[, k3, ...]), "
+                             "or (0, 0, 0, 0, 0) for an ideal lens")
         try:
             K = np.asarray(K, dtype=float)
             d = np.asarray(dist, dtype=float).ravel()
@@ -282,6 +296,11 @@ class Camera:
         """
         from .mount import fit_mount  # the fit needs the camera; imported here to keep one import direction
 
+        if not isinstance(crop, Crop):
+            raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
+        if isinstance(frames, np.ndarray):
+            raise ValueError(f"frames must be a sequence of frames (a list of (H, W, 3) arrays), got one array of "
+                             f"shape {frames.shape}: pass [frame]")
         fit = fit_mount(frames, crop.row_spacing_m, fov_deg=fov_deg, dist=dist, size=size,
                         foliage_height_m=foliage_height_m)
         return fit.camera, fit
@@ -457,6 +476,7 @@ class Camera:
 
         Measured along the centre column, where the ground distance is taken.
         """
+        row_spacing_m = check_positive(row_spacing_m, "row_spacing_m")
         v = np.asarray(v, dtype=float)
         X, Y = self.image_to_ground(np.full_like(v, self.cx), v, distorted=distorted)
         u0, _ = self.ground_to_image(X - row_spacing_m / 2, Y, distorted=distorted)
@@ -495,6 +515,11 @@ class Camera:
         image = np.asarray(image)
         if image.shape[:2] != self.size:
             raise ValueError(f"{name}: image must have the camera's size {self.size}, got shape {image.shape}")
+        if image.dtype not in _REMAP_DTYPES:
+            raise ValueError(f"{name}: image must be bool, uint8, uint16, int16, float32 or float64, "
+                             f"got dtype {image.dtype}")
+        if image.ndim not in (2, 3) or (image.ndim == 3 and not 1 <= image.shape[2] <= 4):
+            raise ValueError(f"{name}: image must be (H, W) or (H, W, C) with 1 to 4 channels, got shape {image.shape}")
         if image.dtype == np.bool_:
             out = cv2.remap(image.view(np.uint8), *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
             return out.view(np.bool_)

@@ -19,7 +19,7 @@ import numpy as np
 from . import _kernels
 from ._fast import FastPath
 from ._tint import TintFollower
-from ._validate import check_choice, check_rgb
+from ._validate import check_bool, check_choice, check_rgb
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, Measurement
@@ -34,6 +34,17 @@ __all__ = ["Guidance", "METHODS", "ENGINES", "resolve_engine"]
 METHODS = ("pattern", "single", "multiband")
 #: Engine names accepted by :class:`Guidance`.
 ENGINES = ("auto", "numba", "numpy", "reference")
+
+
+class _DefaultLines(int):
+    """The pattern method's default of 20 lines, told apart from a ``lines`` the caller gave."""
+
+    def __repr__(self):
+        return "20"
+
+
+#: ``Guidance``'s default ``lines``: 20 for the pattern method; the histogram methods take no ``lines``.
+_DEFAULT_LINES = _DefaultLines(20)
 
 
 def resolve_engine(engine: str) -> str:
@@ -68,7 +79,8 @@ class Guidance:
         XNOR template matching (2.3.3), the single histogram after perspective
         correction (2.3.2) or the multiple-band histograms (2.3.1).
     lines : int or None
-        Analysed image rows of the pattern method (None = all rows).
+        Analysed image rows of the pattern method (None = all rows; default
+        20). The histogram methods read every row and take no other ``lines``.
     undistort : bool
         Correct the lens distortion first (histogram methods only; the pattern
         method's templates already contain it).
@@ -159,11 +171,23 @@ class Guidance:
     Measurement(offset_m=0.0, confidence=0.0)
     """
 
-    def __init__(self, camera: Camera, crop: Crop, *, method: str = "pattern", lines=20,
+    def __init__(self, camera: Camera, crop: Crop, *, method: str = "pattern", lines=_DEFAULT_LINES,
                  undistort: bool = False, target_ab=None, radius_ab=DEFAULT_RADIUS_AB, engine: str = "auto",
                  **options):
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a rowlib.Camera, got {type(camera).__name__}")
+        if not isinstance(crop, Crop):
+            raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
         self.engine = resolve_engine(engine)
         check_choice(method, "method", METHODS)
+        undistort = check_bool(undistort, "undistort")
+        if method != "pattern" and not (lines is _DEFAULT_LINES or lines is None):
+            raise ValueError(f"lines is for the pattern method: method={method!r} reads every image row, "
+                             f"got lines={lines!r}")
+        lines = int(lines) if lines is _DEFAULT_LINES else lines
+        if method == "pattern" and undistort:
+            raise ValueError("undistort=True is for the histogram methods; the pattern method's "
+                             "templates already include the lens distortion")
         self.camera, self.crop, self.method = camera, crop, method
         self._shape3 = tuple(camera.size) + (3,)
         self.target_ab, self.radius_ab = target_ab, radius_ab
@@ -173,8 +197,8 @@ class Guidance:
                     radius_ab=radius_ab)
         self.tint_ab = None if target_ab is None else tuple(float(v) for v in target_ab)
         if self.engine != "reference":
-            self.reference = Guidance(camera, crop, method=method, lines=lines, undistort=undistort,
-                                      target_ab=target_ab, radius_ab=radius_ab, engine="reference", **options)
+            self.reference = Guidance(camera, crop, method=method, target_ab=target_ab, radius_ab=radius_ab,
+                                      engine="reference", **self.options)
             self.algorithm = self.reference.algorithm
             numba = self.engine == "numba"
             self._fast = FastPath(self.algorithm, method, radius_ab=radius_ab, numba=numba)
@@ -187,9 +211,6 @@ class Guidance:
             return
         self.reference, self._fast, self._follower, self._volume = self, None, None, None
         if method == "pattern":
-            if undistort:
-                raise ValueError("undistort=True is for the histogram methods; the pattern method's "
-                                 "templates already include the lens distortion")
             self.algorithm = PatternMatcher(camera, crop, lines=lines, **options)
             self._volume = self._volume_follower()
         elif method == "single":

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validate import check_choice, check_view
+from ._validate import check_bool, check_choice, check_view
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, circular_mean_phase, fold_histogram
@@ -79,7 +79,7 @@ class MultiBandHistogram:
         self.camera, self.crop = camera, crop
         check_choice(peak, "peak", PEAKS)
         check_choice(average, "average", AVERAGES)
-        self.bands, self.undistort, self.peak, self.average = int(bands), bool(undistort), peak, average
+        self.bands, self.undistort, self.peak, self.average = int(bands), check_bool(undistort, "undistort"), peak, average
         self.edges = np.linspace(0, h, self.bands + 1).round().astype(np.intp)
         centres = (self.edges[:-1] + self.edges[1:] - 1) / 2.0
         s = crop.row_spacing_m

@@ -34,7 +34,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ._validate import check_choice, check_view
+from ._validate import check_bool, check_choice, check_view
 from .camera import Camera
 from .crop import Crop
 from .measurement import NO_PATTERN, PEAKS, Measurement, check_algorithm_mask, fold_histogram
@@ -125,7 +125,7 @@ class SingleHistogram:
         check_view(camera, crop)          # rows the frame shows and resolves
         check_choice(peak, "peak", PEAKS)
         check_choice(window, "window", WINDOWS)
-        self.camera, self.crop, self.undistort, self.peak, self.window = camera, crop, bool(undistort), peak, window
+        self.camera, self.crop, self.undistort, self.peak, self.window = camera, crop, check_bool(undistort, "undistort"), peak, window
         if window == "image":
             x_image, y_image = image_window_m(camera)
             x_range_m = x_image if x_range_m is None else x_range_m

@@ -31,7 +31,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import check_choice, check_fraction, check_int, check_mask, check_non_negative, check_positive
+from ._validate import (check_choice, check_finite, check_fraction, check_int, check_mask, check_non_negative,
+                        check_positive)
+from .guidance import Guidance
 from .measurement import NO_PATTERN, Measurement
 
 __all__ = ["MaskAverager", "OffsetFilter", "FilteredMeasurement", "TemporalGuidance", "FILTER_MODELS",
@@ -57,8 +59,8 @@ class MaskAverager:
     ([[True, False]], [[True, True]], [[True, False]])
     """
 
-    def __init__(self, k: int):
-        self.k = check_int(k, "k", 1)
+    def __init__(self, k: int, *, name: str = "k"):
+        self.k = check_int(k, name, 1)
         self._ring = None
         self._sum = None
         self._n = 0
@@ -245,7 +247,7 @@ class OffsetFilter:
         else:
             if confidence is None:
                 raise ValueError("confidence is needed with a bare offset")
-            z, c = float(measurement), float(confidence)
+            z, c = check_finite(measurement, "measurement"), confidence
         if not math.isfinite(z):
             raise ValueError(f"measurement offset must be finite, got {z!r}")
         c = check_fraction(c, "confidence")
@@ -328,8 +330,10 @@ class TemporalGuidance:
     """
 
     def __init__(self, guidance, *, mask_frames: int = 1, offset_filter=None):
+        if not isinstance(guidance, Guidance):
+            raise TypeError(f"guidance must be a rowlib.Guidance, got {type(guidance).__name__}")
         self.guidance = guidance
-        self.averager = MaskAverager(mask_frames)
+        self.averager = MaskAverager(mask_frames, name="mask_frames")
         if offset_filter is not None and not isinstance(offset_filter, OffsetFilter):
             raise TypeError(f"offset_filter must be a rowlib.temporal.OffsetFilter, got {type(offset_filter).__name__}")
         self.offset_filter = offset_filter

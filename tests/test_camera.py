@@ -248,13 +248,49 @@ def test_from_opencv_takes_every_length_opencv_defines(cam, n):
     assert Camera.from_opencv(cam.K, d, cam.size, 1.1, 45).dist == PAPER_DIST
 
 
-def test_a_principal_point_that_puts_the_ground_out_of_view_is_refused(cam):
-    # the principal point far below the image: every pixel looks 60 degrees above the optical axis, 15
+def test_a_principal_point_outside_the_image_is_refused(cam):
+    # the principal point far below the image: every pixel would look 60 degrees above the optical axis, 15
     # above the horizon at a 45 degree tilt
     K = cam.K
     K[1, 2] = 119.5 + 1.732 * cam.fy
-    with pytest.raises(ValueError, match="the ground is not in view"):
+    with pytest.raises(ValueError, match=r"the principal point \(cx, cy\) = \(159.5, 621.27\) must lie in the 320x240"):
         Camera.from_opencv(K, cam.dist, cam.size, 1.1, 45)
+    with pytest.raises(ValueError, match="principal point"):
+        Camera(1.1, 45, intrinsics=(277.0, 289.0, 1e6, 120.0))
+    Camera(1.1, 45, intrinsics=(277.0, 289.0, 0.0, 240.0))     # on the image's edge: allowed
+
+
+def test_a_distortion_without_inverse_at_the_bottom_names_dist():
+    with pytest.raises(ValueError, match=r"the lens distortion dist=\(0.0, 0.0, 10.0"):
+        Camera(1.1, 45, dist=(0, 0, 10, 0, 0))
+
+
+def test_from_opencv_without_dist_says_none(cam):
+    with pytest.raises(ValueError, match="dist is None"):
+        Camera.from_opencv(cam.K, None, cam.size, 1.1, 45)
+
+
+@pytest.mark.parametrize("image, why", [(np.zeros((240, 320), np.int64), "dtype int64"),
+                                        (np.zeros((240, 320, 600), np.uint8), "1 to 4 channels")])
+def test_undistort_names_an_image_opencv_cannot_remap(cam, image, why):
+    for call in (cam.undistort, cam.distort):
+        with pytest.raises(ValueError, match=why):
+            call(image)
+
+
+def test_period_px_refuses_a_spacing_that_is_not_positive(cam):
+    for bad in (-0.75, 0.0):
+        with pytest.raises(ValueError, match="row_spacing_m must be > 0"):
+            cam.period_px(200, bad)
+
+
+def test_from_rows_names_a_crop_or_frames_of_the_wrong_kind(cam):
+    from rowlib import Crop
+    frame = np.zeros((240, 320, 3), np.uint8)
+    with pytest.raises(TypeError, match="crop must be a rowlib.Crop, got str"):
+        Camera.from_rows([frame], "maize")
+    with pytest.raises(ValueError, match=r"got one array of shape \(240, 320, 3\): pass \[frame\]"):
+        Camera.from_rows(frame, Crop.maize())
 
 
 # ---------------------------------------------------------------- property-based: a Camera or a ValueError

@@ -58,6 +58,41 @@ def test_undistort_with_the_pattern_method_raises_value_error(cam, soy):
         Guidance(cam, soy, method="pattern", undistort=True)
 
 
+def test_guidance_names_a_camera_or_crop_of_the_wrong_kind(cam, soy):
+    for args, name in (((None, soy), "camera must be a rowlib.Camera, got NoneType"),
+                       ((soy, cam), "camera must be a rowlib.Camera, got Crop"),
+                       ((cam, "soybean"), "crop must be a rowlib.Crop, got str")):
+        with pytest.raises(TypeError, match=name):
+            Guidance(*args)
+
+
+@pytest.mark.parametrize("method", ["single", "multiband"])
+def test_histogram_methods_refuse_lines_and_a_non_bool_undistort(cam, soy, method):
+    # lines="abc" was dropped in silence, and undistort="False" counted as True
+    for lines in ("abc", -5, 20):
+        with pytest.raises(ValueError, match=f"lines is for the pattern method: method='{method}'"):
+            Guidance(cam, soy, method=method, lines=lines)
+    with pytest.raises(TypeError, match="undistort must be True or False, got undistort='False'"):
+        Guidance(cam, soy, method=method, undistort="False")
+    assert Guidance(cam, soy, method=method, lines=None).options == {"undistort": False}
+    assert Guidance(cam, soy).options == {"lines": 20}
+
+
+def test_read_only_frames_find_the_kernels_compiled(cam, soy):
+    # np.asarray of a PIL image is read-only: a numba type of its own, compiled on the first such frame (9 s)
+    g = Guidance(cam, soy, target_ab=(-40.0, 40.0))
+    if g.engine != "numba":
+        pytest.skip("numba is not installed")
+    from numba import typeof
+    from rowlib import _kernels
+    frame = np.zeros((240, 320, 3), np.uint8)
+    frame.flags.writeable = False
+    compiled = [sig[0] for sig in _kernels.window_measure.signatures]
+    assert typeof(frame) in compiled and typeof(np.zeros((240, 320, 3), np.uint8)) in compiled
+    bits = [sig[2] for sig in _kernels.window_measure.signatures]
+    assert typeof(g._fast._bits) in bits
+
+
 @pytest.mark.parametrize("radius_ab", [(0.0, 40.0), (14.0,)])
 def test_bad_segmentation_parameters_raise_at_construction(cam, soy, radius_ab):
     with pytest.raises(ValueError, match="radius_ab"):

@@ -8,6 +8,15 @@ from rowlib.measurement import Measurement
 from rowlib.temporal import MaskAverager, OffsetFilter, TemporalGuidance, iir_ramp_lag_s
 
 
+def test_temporal_guidance_names_its_parameters(cam):
+    with pytest.raises(TypeError, match="guidance must be a rowlib.Guidance, got NoneType"):
+        TemporalGuidance(None)
+    with pytest.raises(ValueError, match="mask_frames must be an int >= 1, got mask_frames=0"):
+        TemporalGuidance(Guidance(cam, Crop.maize(), target_ab=(-40.0, 40.0)), mask_frames=0)
+    with pytest.raises(TypeError, match="measurement must be a real number"):
+        OffsetFilter(0.1).update("0.1", 0.9)      # a string was parsed as an offset
+
+
 def test_mask_vote_equals_a_hand_computed_vote():
     rng = np.random.default_rng(0)
     masks = [rng.random((6, 7)) < 0.5 for _ in range(6)]

@@ -187,6 +187,44 @@ def test_yaw_pivot_rejects_bad_values(cam, bad):
         FieldTwin(cam, Crop.maize(), yaw_pivot_m=bad)
 
 
+def test_a_yaw_pivot_beyond_the_view_is_refused(cam):
+    # a pivot kilometres ahead turned the rows out of the frame: an empty frame, no error
+    far_m = FieldTwin(cam, Crop.maize())._y_far
+    FieldTwin(cam, Crop.maize(), yaw_pivot_m=far_m)
+    with pytest.raises(ValueError, match="yaw_pivot_m=1000.0 lies beyond the farthest ground"):
+        FieldTwin(cam, Crop.maize(), yaw_pivot_m=1000.0)
+
+
+def test_a_field_wider_than_the_weeds_drawn_holds_them_all(cam):
+    # fields of 14 rows or more drew their weeds far outside the view (none in the frame at 20 rows)
+    crop = Crop.maize()
+    everywhere = FieldTwin(cam, crop, weed_cover=0.4, seed=1).render(0.05)
+    assert everywhere.mask_weed.any()
+    for n_rows in (14, 20, 100):
+        wide = FieldTwin(cam, crop, weed_cover=0.4, seed=1, n_rows=n_rows).render(0.05)
+        assert np.array_equal(wide.rgb, everywhere.rgb) and np.array_equal(wide.mask_weed, everywhere.mask_weed)
+    narrow = FieldTwin(cam, crop, weed_cover=0.4, seed=1, n_rows=4).render(0.05)
+    assert narrow.mask_weed.any()
+
+
+def test_offsets_beyond_a_hundred_row_spacings_are_refused(cam):
+    # the twin drew every row out to the offset ones: 1e12 m never returned
+    twin = FieldTwin(cam, Crop.maize())
+    assert twin.render(75.0).rgb.shape == (240, 320, 3)
+    for call in (lambda: twin.render(-75.01), lambda: twin.row_lines(1e12)):
+        with pytest.raises(ValueError, match=r"offset_m must be within \+-75 m"):
+            call()
+    with pytest.raises(ValueError, match="n_points"):
+        twin.row_lines(0.0, n_points=1)
+    with pytest.raises(ValueError, match="yaw_deg"):
+        twin.row_lines(0.0, yaw_deg=float("nan"))
+
+
+def test_crop_tint_of_a_field_without_crop_says_so(cam):
+    with pytest.raises(ValueError, match="shows no crop plant.*missing=1.0"):
+        FieldTwin(cam, Crop.maize(), missing=1.0).crop_tint()
+
+
 @pytest.mark.parametrize("kwargs", [dict(plant_dither_m=-0.01), dict(plant_dither_m=float("nan")),
                                     dict(plant_rotation_deg=95.0), dict(plant_rotation_deg=-1.0)])
 def test_plant_noise_switches_reject_bad_values(cam, kwargs):

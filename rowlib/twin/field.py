@@ -44,6 +44,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._validate import check_bool as _check_bool
 from .._validate import (check_below, check_choice, check_finite, check_fraction, check_int, check_non_negative,
                         check_positive)
 from ..camera import Camera
@@ -80,6 +81,13 @@ WEED_DIAMETER_M = (0.05, 0.30)
 
 #: Largest rotation of a weed's image about its base, degrees.
 _WEED_ROTATION_DEG = 8.0
+
+#: Weeds are drawn in the 12 inter-rows about the camera; a field of this many rows or more holds them all.
+_ROWS_HOLDING_EVERY_WEED = 14
+
+#: Largest lateral offset of a frame, in row spacings: the twin draws every row out to the offset ones
+#: (a frame 100 row spacings aside is a frame of another part of the field).
+_MAX_OFFSET_ROWS = 100
 
 
 def _plants_dir() -> Path:
@@ -168,12 +176,6 @@ def check_weed_diameter(value, name: str = "weed_diameter_m") -> tuple:
     if low > high:
         raise ValueError(f"{name} must have smallest <= largest, got {name}={value!r}")
     return (low, high)
-
-
-def _check_bool(value, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be True or False, got {name}={value!r}")
-    return bool(value)
 
 
 def _check_abs_at_most(value, name: str, bound: float) -> float:
@@ -539,6 +541,10 @@ class FieldTwin:
         valid = np.isfinite(Y)
         self._y_far = float(np.nanmax(np.where(valid, Y, np.nan)))
         self._y_near = float(np.nanmin(np.where(valid, Y, np.nan)))
+        if self._pivot_y > self._y_far:
+            # the offset is the rows' lateral position at the pivot: a pivot out of view turns the rows out of it
+            raise ValueError(f"yaw_pivot_m={self.yaw_pivot_m!r} lies beyond the farthest ground this camera sees "
+                             f"({self._y_far:.3g} m): the rows turn about the pivot, which must be in view")
         self._x_max = float(np.nanmax(np.abs(np.where(valid, X, np.nan))))
 
     def _lateral_m(self, Y, tan_yaw):
@@ -581,7 +587,7 @@ class FieldTwin:
         -------
         TwinImage
         """
-        offset_m = check_finite(offset_m, "offset_m")
+        offset_m = self._check_offset(offset_m)
         index = check_int(index, "index", 0)
         rng = self.rng_for(offset_m, index)
 
@@ -603,6 +609,14 @@ class FieldTwin:
             weed_cover=float(weed_area) / max(n_basis, 1), shade=shade, flare=flare,
         )
         return TwinImage(rgb=rgb, mask_crop=label == 1, mask_weed=label == 2, offset_m=offset_m, params=params)
+
+    def _check_offset(self, offset_m) -> float:
+        offset_m = check_finite(offset_m, "offset_m")
+        bound_m = _MAX_OFFSET_ROWS * self.crop.row_spacing_m
+        if abs(offset_m) > bound_m:
+            raise ValueError(f"offset_m must be within +-{bound_m:g} m ({_MAX_OFFSET_ROWS} row spacings: the twin "
+                             f"draws every row out to the offset ones), got offset_m={offset_m!r}")
+        return offset_m
 
     def _draw_yaw_deg(self, rng) -> float:
         """The frame's yaw of the rows, degrees (``vp_noise_deg``, ``vp_noise_dist``)."""
@@ -707,6 +721,9 @@ class FieldTwin:
         """
         # in full light, as a user would pick a sunlit patch of crop
         frame = self.replace(shading=False).render(0.0, index=_CALIBRATION_INDEX)
+        if not frame.mask_crop.any():
+            raise ValueError(f"crop_tint: the calibration frame shows no crop plant (missing={self.missing!r}, "
+                             f"n_rows={self.n_rows!r}); give the tint yourself")
         return target_tint(frame.rgb, roi=frame.mask_crop)
 
     def row_width_m(self, n_frames: int = 8) -> float:
@@ -769,6 +786,9 @@ class FieldTwin:
         lines : list of (n, 2) float ndarray
             (u, v) pixel polylines, one per row crossing the view.
         """
+        offset_m = self._check_offset(offset_m)
+        yaw_deg = check_finite(yaw_deg, "yaw_deg")
+        n_points = check_int(n_points, "n_points", 2)
         ys = np.linspace(self._y_near, self._y_far, n_points)
         s = self.crop.row_spacing_m
         bend_m = abs(self.row_curvature_per_m) * max(self._y_far - self._pivot_y, self._pivot_y) ** 2
@@ -976,7 +996,8 @@ class FieldTwin:
             # across: anywhere in the inter-row band, measured from the row line
             across = rng.uniform(wid / 2, s - wid / 2, batch)
             rows = rng.integers(-6, 6, batch)
-            if self.n_rows is not None:      # the inter-rows of the field: between lines -n/2 .. n/2 - 1
+            if self.n_rows is not None and self.n_rows < _ROWS_HOLDING_EVERY_WEED:
+                # the inter-rows of the field: between lines -n/2 .. n/2 - 1 (a wider field holds all drawn here)
                 rows = -(self.n_rows // 2) + np.mod(rows, self.n_rows - 1)
             xs = offset_m + rows * s + 0.5 * s + across + self._lateral_m(ys, tan_yaw)
             low, high = self.weed_diameter_m
