@@ -17,9 +17,11 @@ internal error or a file system that refuses a write (a full disk: named on
 stderr), 130 when interrupted and 143 when terminated (SIGTERM). The
 rows go to ``OUT.partial``, renamed over ``OUT`` only when the run ends: a run
 that stops leaves ``OUT`` as it was and its whole rows in ``OUT.partial``,
-where ``--resume`` goes on. Beside each, ``OUT.settings.json`` (and
+where ``--resume`` goes on; the PNG overlays wait in the folder's
+``.rowlib-partial/`` in the same way. Beside each, ``OUT.settings.json`` (and
 ``OUT.partial.settings.json``) records what its rows were measured with (the
-camera, the crop, the method's options): ``--resume`` refuses other settings.
+camera, the crop, the method's options): ``--resume`` refuses other settings,
+and a CSV without them. A run in which no input gives a frame writes nothing.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import stat
 import sys
@@ -319,8 +322,10 @@ twin's frames within the paper's tolerance from the others).
 
 exit status: 0 every frame measured; 2 some input or frame could not be
 measured (named on stderr), or bad arguments; 1 internal error (--debug shows
-the traceback); 130 interrupted, 143 terminated (SIGTERM): OUT.csv is as it
-was, OUT.csv.partial holds whole rows and --resume goes on.
+the traceback); 130 interrupted, 143 terminated (SIGTERM): OUT.csv and the
+overlays are as they were, OUT.csv.partial holds whole rows (and the overlay
+folder's .rowlib-partial/ their PNGs) and --resume goes on. A run in which no
+input gives a frame writes nothing (status 2).
 
 examples:
   rowlib measure photos/ --camera cam.toml --crop maize --out offsets.csv
@@ -397,6 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
 PARTIAL_SUFFIX = ".partial"
 #: The file of an overlay folder that lists the overlays rowlib wrote there: the only files it replaces.
 OVERLAY_MANIFEST = ".rowlib-overlays"
+#: The subfolder of an overlay folder where rowlib measure writes the PNGs of a run that has not ended.
+OVERLAY_STAGING = ".rowlib-partial"
 #: First characters that make a spreadsheet read a cell as a formula (and "'", so that the escape reverses).
 _FORMULA_START = ("=", "+", "-", "@", "'")
 #: Bytes that temporary names add to a file name: mkstemp's "." + name + "." + 8 characters + ".tmp" (+ ".mp4").
@@ -557,9 +564,10 @@ def _check_resumed_settings(resumed: Path, settings: dict, notes: list):
     """--resume: the rows of ``resumed`` were measured with ``settings`` (a note where none were recorded)."""
     stored = read_settings(settings_path(resumed))
     if stored is None:
-        notes.append(f"{resumed}: the settings of its rows were not recorded (an earlier rowlib): they are not "
-                     f"checked against this run's")
-        return
+        raise UsageError(f"--resume: the settings of the rows of {resumed} are not recorded (no "
+                         f"{settings_path(resumed).name} beside it: an earlier rowlib, or a file rowlib did not "
+                         f"write), so they cannot be checked against this run's: --overwrite measures every frame "
+                         f"again")
     changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k)]
     if changed:
         detail = "; ".join(f"{k}: {json.dumps(stored.get(k))} there, {json.dumps(settings.get(k))} now"
@@ -705,28 +713,48 @@ def _foreign_overlays(folder: Path, stems) -> list[str]:
 
 
 class _PngOverlays:
-    """One PNG per frame in a folder, written atomically, named after the source and the frame."""
+    """One PNG per frame in a folder, named after the source and the frame.
 
-    def __init__(self, folder: Path, stems: dict[str, str]):
+    With ``staged`` (rowlib measure) the PNGs go to the folder's
+    :data:`OVERLAY_STAGING` subfolder and :meth:`commit` moves them into
+    place when the run ends, as the CSV's ``OUT.partial`` is renamed: a
+    stopped run leaves the overlays of the earlier run as they were, and
+    ``--resume`` goes on with the staged ones (``fresh``: an earlier run's
+    staged overlays are dropped first). Without it (rowlib calibrate) each PNG
+    is written in place, atomically.
+    """
+
+    def __init__(self, folder: Path, stems: dict[str, str], *, staged: bool = False, fresh: bool = False):
         self.folder, self.stems = folder, stems
         folder.mkdir(parents=True, exist_ok=True)
         self.manifest = _manifest(folder)
+        self.staging = folder / OVERLAY_STAGING if staged else None
+        if self.staging is not None:
+            if fresh:
+                shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging.mkdir(exist_ok=True)
 
     def write(self, source: str, frame: int, bgr: np.ndarray):
         ok, buf = cv2.imencode(".png", bgr)
         if not ok:
             raise RuntimeError("cv2.imencode could not encode the overlay as PNG")
         name = f"{self.stems[source]}_{frame:06d}.png"
-        target = self.folder / name
-        if name not in self.manifest and os.path.lexists(target):  # appeared since the checks
+        if name not in self.manifest and os.path.lexists(self.folder / name):  # appeared since the checks
             raise UsageError(f"--overlay {self.folder}: {name} was not written by rowlib: it is left as it is")
         _claim(self.folder, name, self.manifest)
-        atomic_write(target, lambda tmp: tmp.write_bytes(buf.tobytes()))
+        atomic_write((self.staging or self.folder) / name, lambda tmp: tmp.write_bytes(buf.tobytes()))
 
     def commit(self):
-        pass  # each PNG is whole and in place as soon as it is written
+        """The run ended: the staged PNGs replace the folder's."""
+        if self.staging is None:
+            return
+        for name in sorted(os.listdir(self.staging)):
+            if name in self.manifest:      # never a temporary file of a killed write
+                os.replace(self.staging / name, self.folder / name)
+        shutil.rmtree(self.staging, ignore_errors=True)
 
-    abandon = commit
+    def abandon(self):
+        pass  # the folder's PNGs stay as they were; the staged ones wait for --resume
 
 
 class _Mp4Overlay:
@@ -969,8 +997,10 @@ def _check_outputs(args, out: Path | None, overlay: Path | None, sources) -> tup
     stems = {}
     if overlay is None:
         return out, overlay, stems
-    if out is not None and os.path.abspath(os.path.realpath(overlay)) in {str(out), str(partial_path(out))}:
-        raise UsageError(f"--overlay {overlay} is the --out file: give the overlays another name")
+    if out is not None and os.path.abspath(os.path.realpath(overlay)) in {
+            str(p) for path in (out, partial_path(out)) for p in (path, settings_path(path))}:
+        raise UsageError(f"--overlay {overlay} is the --out file or one rowlib writes beside it: give the overlays "
+                         f"another name")
     if overlay.suffix.lower() in _OTHER_VIDEO_SUFFIXES:
         raise UsageError(f"--overlay {overlay}: rowlib writes a video overlay as .mp4 only; give a .mp4 name, or a "
                          f"folder name for one PNG per frame")
@@ -1046,6 +1076,9 @@ def _measure(args) -> int:
         raise UsageError(f"--lines is for the pattern method, not --method {args.method}")
     lines = 20 if args.lines is None and args.method == "pattern" else args.lines
     lines = None if lines == "all" else lines                      # Guidance's lines=None: every image row
+    if lines is not None and lines > camera.height:
+        raise UsageError(f"--lines {lines}: the camera's frames have {camera.height} image rows: give at most "
+                         f"{camera.height}, or --lines all")
     if args.min_confidence is not None:
         min_conf = args.min_confidence
     elif args.method == "pattern" and lines is None:
@@ -1120,7 +1153,7 @@ def _measure(args) -> int:
                 fps = next((s.fps for s in sources if s.fps), None) or 10.0
                 overlay = _Mp4Overlay(overlay_path, fps, camera.size)
             else:
-                overlay = _PngOverlays(overlay_path, stems)
+                overlay = _PngOverlays(overlay_path, stems, staged=True, fresh=not from_partial)
         for src in sources:
             guidance.reset()            # the automatic tint (and plant volume) follow each input on its own
             stream.reset()              # and so do the masks averaged and the offset filter
@@ -1162,14 +1195,14 @@ def _measure(args) -> int:
                 accepted = m.confidence >= min_conf
                 time_s = "" if frame.time_s is None else f"{frame.time_s:.6f}"
                 started = started or not f.holding
+                if overlay is not None:     # before the row: a row that --resume keeps has its overlay
+                    overlay.write(frame.source, index, draw_overlay(rgb, camera, crop, m.offset_m, m.confidence,
+                                                                    accepted))
                 csv_out.write((_text_cell(frame.source), index, time_s, f"{m.offset_m:.4f}", f"{m.confidence:.4f}",
                                "true" if accepted else "false", f"{f.offset_m:.4f}" if started else "",
                                "true" if f.holding else "false"))
                 n_ok += 1
                 n_accepted += accepted
-                if overlay is not None:
-                    overlay.write(frame.source, index, draw_overlay(rgb, camera, crop, m.offset_m, m.confidence,
-                                                                    accepted))
                 if bar is not None:
                     bar.update()
                 current = f"{src.name} after frame {index}"
@@ -1196,6 +1229,12 @@ def _measure(args) -> int:
         else:
             _err("rowlib measure: (run with --debug for the traceback)")
         return 1
+    if n_ok == 0 and n_bad:
+        # every input was unreadable (a typo in a path): the earlier results are kept, nothing is created
+        _close(csv_out, overlay, bar, clean=False)
+        _err(f"rowlib measure: no frame could be measured ({n_bad} not measured, named above): "
+             f"{_stopped(csv_out, out, n_ok)}")
+        return 2
     _close(csv_out, overlay, bar, clean=True)
     if not args.quiet:
         _err(f"rowlib measure: {n_ok} frames measured, {n_accepted} accepted (confidence >= {min_conf:g}), "
@@ -1239,8 +1278,10 @@ a camera index, ROS bags. Every frame must have the same size.
 """
 
 _CALIBRATE_EPILOG = """\
-exit status: 0 written from every frame; 2 some input or frame could not be
-read (named on stderr; the camera file is written from the others), no frame
+exit status: 0 written from every frame read (the frames the fit leaves out,
+an outlier or a frame without rows, are named in the summary); 2 some input
+or frame could not be read (named on stderr; the camera file is written from
+the others), no frame
 showing rows, an impossible geometry, or bad arguments (nothing written);
 1 internal error.
 
@@ -1289,13 +1330,33 @@ def _add_calibrate_parser(sub):
     return p
 
 
+#: The first words of a TOML camera file that rowlib calibrate wrote (a JSON one holds only its keys).
+_CALIBRATE_MARK = "# written by rowlib calibrate"
+_CALIBRATE_KEYS = {"height_m", "tilt_deg", "fov_deg", "size", "dist"}
+
+
+def _written_by_calibrate(path: Path) -> bool:
+    """``path`` is a camera file of rowlib calibrate's: TOML beginning with its mark, or JSON of its keys only."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return False
+    if path.suffix.lower() == ".toml":
+        return text.startswith(_CALIBRATE_MARK)
+    try:
+        data = json.loads(text)
+    except ValueError:
+        return False
+    return isinstance(data, dict) and set(data) == _CALIBRATE_KEYS
+
+
 def camera_file_text(camera: Camera, fit: MountFit, *, json_form: bool = False) -> str:
     """The camera file of a calibration: the keys :func:`load_camera` reads, the fit's uncertainty as comments (TOML)."""
     data = {"height_m": round(camera.height_m, 4), "tilt_deg": round(camera.tilt_deg, 3),
             "fov_deg": list(camera.fov_deg), "size": list(camera.size), "dist": list(camera.dist)}
     if json_form:
         return json.dumps(data, indent=2) + "\n"
-    head = [f"# written by rowlib calibrate from {len(fit.frames)} frames ({fit.n_used} used)",
+    head = [f"{_CALIBRATE_MARK} from {len(fit.frames)} frames ({fit.n_used} used)",
             f"# height_m +- {fit.height_se_m:.4f}, tilt_deg +- {fit.tilt_se_deg:.3f} (standard errors); "
             f"rows' yaw {fit.yaw_deg:.2f} deg, roll {fit.roll_deg:.2f} deg (not in the camera)"]
     if fit.foliage_height_m:
@@ -1340,13 +1401,19 @@ def _calibrate(args) -> int:
     if out.exists() and not args.overwrite:
         raise UsageError(f"{out} exists: pass --overwrite to replace it")
     out = _check_file_output(out, "--out", _TMP_NAME_EXTRA)
-    if out.exists():    # --overwrite: only a camera file is replaced
+    if out.exists():    # --overwrite: only a camera file that rowlib calibrate wrote is replaced
         try:
             load_camera(out)
         except UsageError as exc:
             raise UsageError(f"--overwrite: {out} is not a camera file rowlib reads ({exc}): rowlib replaces only "
                              f"files of the kind it writes; it is left as it is: move it or give another name") from None
+        if not _written_by_calibrate(out):
+            raise UsageError(f"--overwrite: {out} was not written by rowlib calibrate (it does not begin with "
+                             f"{_CALIBRATE_MARK!r}, or holds other keys than it writes): a camera file of your own is "
+                             f"left as it is: move it or give another name")
     overlay = Path(args.overlay) if args.overlay else None
+    if overlay is not None and os.path.realpath(overlay) == str(out):
+        raise UsageError(f"--overlay {overlay} is the --out file: give the overlays a folder of their own")
     if overlay is not None and (_is_special(overlay) or (os.path.lexists(overlay) and not overlay.is_dir())):
         raise UsageError(f"--overlay {overlay} is a file, not a folder")
     if overlay is not None and overlay.suffix.lower() in (".mp4",) + _OTHER_VIDEO_SUFFIXES:
@@ -1364,6 +1431,10 @@ def _calibrate(args) -> int:
     except ValueError as exc:
         raise UsageError(f"--fov/--dist: {exc}") from None
     sources, notes = open_inputs(args.inputs, topic=args.topic)
+    _, folders = _input_places(args.inputs, sources)
+    if overlay is not None and os.path.realpath(overlay) in folders:
+        raise UsageError(f"--overlay {overlay} is a folder of the inputs: the overlays would be read as frames by "
+                         f"the next calibration; give another folder")
     for note in notes:
         _err(f"rowlib calibrate: note: {note}")
     frames, names, keys, n_bad = [], [], [], 0

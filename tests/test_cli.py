@@ -282,7 +282,7 @@ def test_ros2_bag_refuses_grayscale_and_asks_for_a_topic(tmp_path, bag, tint, ca
                        tint_arg(tint), "--quiet"], capsys)
     assert status == 2
     assert f"{bag} frame 0: grayscale: a single-channel image (encoding mono8)" in err
-    assert len(read_rows(tmp_path / "m.csv")) == 0
+    assert not (tmp_path / "m.csv").exists()      # no frame measured: nothing written
     status, err = run([bag, "--crop", "maize", "--out", tmp_path / "n.csv", tint_arg(tint), "--quiet"], capsys)
     assert status == 2
     assert "3 image topics" in err and "'/cam/image'" in err and "--topic" in err
@@ -412,6 +412,73 @@ def test_overlay_named_as_the_csv_is_refused_before_anything_is_written(tmp_path
                       capsys)
     assert status == 2 and "is the --out file" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
+    # ... and so are the settings files rowlib writes beside it (an overlay folder of that name broke the run)
+    for name in ("o.csv.settings.json", "o.csv.partial.settings.json"):
+        status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", out, tint_arg(tint), "--overlay",
+                           tmp_path / name], capsys)
+        assert status == 2 and "one rowlib writes beside it" in err
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
+
+
+def _interrupt_the_third_frame(monkeypatch) -> list:
+    """Ctrl-C on the third frame Guidance measures; returns the list of calls (clear it to count again)."""
+    real, calls = Guidance.measure, []
+
+    def measure(self, rgb):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(self, rgb)
+
+    monkeypatch.setattr(Guidance, "measure", measure)
+    return calls
+
+
+def test_a_stopped_run_leaves_the_earlier_overlays_and_resume_completes_the_new_ones(tmp_path, frames, tint,
+                                                                                     monkeypatch, capsys):
+    # the PNGs of a run that has not ended wait in the folder's .rowlib-partial/, as its rows in OUT.partial
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(4):
+        write_png(d / f"f{i}.png", frames[i % 3])
+    over, out = tmp_path / "over", tmp_path / "o.csv"
+    common = ["--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overlay", over]
+    assert run([d, *common], capsys)[0] == 0
+    earlier = {p.name: p.read_bytes() for p in over.glob("*.png")}
+    assert len(earlier) == 4
+    real, calls = Guidance.measure, _interrupt_the_third_frame(monkeypatch)
+    assert run([d, *common, "--method", "single", "--overwrite"], capsys)[0] == 130
+    assert {p.name: p.read_bytes() for p in over.glob("*.png")} == earlier       # the kept CSV's overlays
+    assert len(list((over / ".rowlib-partial").glob("*.png"))) == 2
+    assert run([d, *common, "--method", "single", "--resume"], capsys)[0] == 0
+    monkeypatch.setattr(Guidance, "measure", real)
+    assert run([d, "--crop", "maize", "--out", tmp_path / "ref.csv", tint_arg(tint), "--quiet", "--overlay",
+                tmp_path / "ref", "--method", "single"], capsys)[0] == 0
+    resumed = {p.name: p.read_bytes() for p in over.glob("*.png")}
+    assert resumed == {p.name: p.read_bytes() for p in (tmp_path / "ref").glob("*.png")} and resumed != earlier
+    assert not (over / ".rowlib-partial").exists()
+
+
+def test_inputs_that_give_no_frame_leave_the_earlier_csv_and_create_nothing(tmp_path, frames, tint, capsys):
+    # a typo in the input path replaced a good CSV with a header-only one
+    write_png(tmp_path / "a.png", frames[0])
+    good = tmp_path / "good.csv"
+    assert run([tmp_path / "a.png", "--crop", "maize", "--out", good, tint_arg(tint), "--quiet"], capsys)[0] == 0
+    before = good.read_bytes()
+    (tmp_path / "text.png").write_text("not an image")
+    for missing in (tmp_path / "nope.png", tmp_path / "text.png"):
+        status, err = run([missing, "--crop", "maize", "--out", good, tint_arg(tint), "--overwrite"], capsys)
+        assert status == 2 and "no frame could be measured" in err and f"{good} is as it was" in err
+        assert good.read_bytes() == before
+        status, err = run([missing, "--crop", "maize", "--out", tmp_path / "new.csv", tint_arg(tint)], capsys)
+        assert status == 2 and not any(p.name.startswith("new.csv") for p in tmp_path.iterdir())
+
+
+def test_lines_beyond_the_frame_name_the_option(tmp_path, frames, tint, capsys):
+    write_png(tmp_path / "a.png", frames[0])
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", "--lines", "100000"],
+                      capsys)
+    assert status == 2 and "--lines 100000: the camera's frames have 240 image rows" in err
 
 
 def test_a_full_disk_is_named_not_an_internal_error(tmp_path, frames, tint, monkeypatch, capsys):
@@ -456,11 +523,12 @@ def test_resume_goes_on_only_with_the_settings_the_rows_were_measured_with(tmp_p
     assert status == 2 and "min_confidence: " in err and out.read_bytes() == before
     assert run([d, "--crop", "maize", *common, "--resume"], capsys)[0] == 0
     assert len(read_rows(out)) == 3
-    # a CSV of an earlier rowlib, without its settings: resumed, with a note that they are not checked
+    # a CSV without its settings (an earlier rowlib, or a file made by hand) cannot be checked: refused
     (tmp_path / "run.csv.settings.json").unlink()
     write_png(d / "f3.png", frames[0][::-1].copy())   # one frame more
+    before = out.read_bytes()
     status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint), "--resume"], capsys)
-    assert status == 0 and "were not recorded" in err and len(read_rows(out)) == 4
+    assert status == 2 and "are not recorded" in err and out.read_bytes() == before
     # a file in the settings' place that rowlib did not write is refused, and left as it is
     (tmp_path / "run.csv.settings.json").write_text("my notes\n")
     status, err = run([d, "--crop", "maize", *common, "--overwrite"], capsys)
@@ -482,15 +550,7 @@ def test_interrupt_leaves_whole_rows_and_status_130(tmp_path, frames, tint, monk
     d.mkdir()
     for i in range(4):
         write_png(d / f"f{i}.png", frames[i % 3])
-    real, calls = Guidance.measure, []
-
-    def measure(self, rgb):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return real(self, rgb)
-
-    monkeypatch.setattr(Guidance, "measure", measure)
+    calls = _interrupt_the_third_frame(monkeypatch)
     out = tmp_path / "out.csv"
     status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint)], capsys)
     assert status == 130
@@ -1101,9 +1161,34 @@ def test_calibrate_never_replaces_a_camera_file_without_overwrite(tmp_path, unse
     frames = sorted((root / "field").glob("*.png"))[:3]
     status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out], capsys)
     assert status == 2 and "exists: pass --overwrite" in err and out.read_text() == earlier
+    # a camera file of the user's own (no mark of rowlib calibrate) is not replaced, even with --overwrite
     status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out, "--overwrite"], capsys)
-    assert status == 0, err
+    assert status == 2 and "was not written by rowlib calibrate" in err and out.read_text() == earlier
+    out.unlink()
+    assert calibrate([*frames, "--crop", "soybean", "--out", out, "--dist=-0.1,0,0,0,0"], capsys)[0] == 0
+    status, text, err = calibrate([*frames, "--crop", "soybean", "--out", out, "--overwrite"], capsys)
+    assert status == 0, err                                  # its own file: replaced
     assert load_camera_file(out).dist == (0.0,) * 5          # no --dist: an ideal lens, as the file says
+    json_out = tmp_path / "camera.json"
+    json_out.write_text('{"height_m": 1.0, "tilt_deg": 40.0, "fov_deg": [45, 60], "size": [240, 320], "note": 1}')
+    status, text, err = calibrate([*frames, "--crop", "soybean", "--out", json_out, "--overwrite"], capsys)
+    assert status == 2 and json_out.read_text().endswith('"note": 1}')
+
+
+def test_calibrate_refuses_an_overlay_on_its_camera_file_or_its_inputs(tmp_path, unseen_mount, capsys):
+    _, root, _ = unseen_mount
+    field = tmp_path / "field"
+    field.mkdir()
+    for p in sorted((root / "field").glob("*.png"))[:3]:
+        (field / p.name).write_bytes(p.read_bytes())
+    listing = sorted(p.name for p in tmp_path.rglob("*"))
+    out = tmp_path / "cam.json"
+    cases = ((["--out", out, "--overlay", out], "is the --out file"),
+             (["--out", tmp_path / "c.toml", "--overlay", field, "--overwrite"], "is a folder of the inputs"))
+    for extra, message in cases:
+        status, text, err = calibrate([field, "--crop", "soybean", *extra], capsys)
+        assert status == 2 and message in err, err
+        assert sorted(p.name for p in tmp_path.rglob("*")) == listing     # nothing written
 
 
 def test_calibrate_overwrite_replaces_only_a_camera_file(tmp_path, unseen_mount, capsys):

@@ -606,6 +606,32 @@ def test_internal_error_exits_1(tmp_path, capsys, monkeypatch):
     assert "RuntimeError: a bug" in err and "internal error" in err
 
 
+@pytest.mark.parametrize("stop, status", [(KeyboardInterrupt, 130), ("sigterm", 143)])
+def test_a_stopped_predict_leaves_the_earlier_results_whole(tmp_path, capsys, monkeypatch, stop, status):
+    # an interrupted --overwrite run left some results of the new run beside the others of the earlier one
+    import signal
+
+    images = image_folder(tmp_path)
+    out_dir = tmp_path / "out"
+    assert cli(capsys, "predict", images, out_dir)[0] == 0
+    before = {p.name: p.read_bytes() for p in out_dir.iterdir()}
+    real, calls = crbd.predict_rows, []
+
+    def stops_on_the_third(rgb, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            if stop == "sigterm":
+                signal.raise_signal(signal.SIGTERM)
+            raise stop
+        rows, fit = real(rgb, **kwargs)
+        return rows + 7.0, fit                    # other results than the earlier run's
+
+    monkeypatch.setattr(crbd, "predict_rows", stops_on_the_third)
+    got, out, err = cli(capsys, "predict", images, out_dir, "--overwrite")
+    assert got == status and "Traceback" not in err and f"the results in {out_dir} are as they were" in err
+    assert {p.name: p.read_bytes() for p in out_dir.iterdir()} == before
+
+
 @needs_crbd
 def test_crbd_ground_truth_passes_the_horizon_check_and_its_cuts_do_not():
     for n in crbd.list_images(CRBD / "Images"):

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,14 @@ from .predictors import METHODS, predict_files
 # ---------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is, so that it stops as Ctrl-C does."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
 
 
 def _warn(message: str) -> None:
@@ -184,8 +194,16 @@ def main(argv=None) -> int:
     t.add_argument("--out", default=None, help="the table to write (default results/tables/calibrated_thresholds.csv)")
     t.set_defaults(func=_cmd_thresholds)
     args = parser.parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return args.func(args)
+    except KeyboardInterrupt as exc:     # Ctrl-C or SIGTERM: predict's earlier results stay as they were
+        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+        kept = f": the results in {args.out_dir} are as they were" if getattr(args, "out_dir", None) else ""
+        print(f"{what}{kept}", file=sys.stderr)
+        return 143 if isinstance(exc, _Terminated) else 130
     except (CrbdError, OSError) as exc:
         _warn(str(exc))
         return 2
@@ -195,6 +213,9 @@ def main(argv=None) -> int:
         traceback.print_exc()
         print("internal error (a bug in rowlib.study.crbd, not a problem with the input)", file=sys.stderr)
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

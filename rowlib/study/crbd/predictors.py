@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
 import re
+import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -340,14 +342,18 @@ class PredictReport:
 
 #: The file of the paper's methods' confidences beside their results: ``crop_row_NNN.txt<TAB>confidence<TAB>mount``.
 CONFIDENCE_NAME = "confidence.tsv"
+#: The folder in ``out_dir`` where :func:`predict_files` writes a run's results until every image is done.
+STAGING_NAME = ".rowlib-partial"
 
 
 def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None, method: str = "selfcal",
                   lines=None, plant_size: str = "nominal", **fit_kwargs) -> PredictReport:
     """Predict every image of a folder; write ``out_dir/crop_row_NNN.txt``.
 
-    Each result is written atomically (temporary file, then ``os.replace``) as
-    soon as it is computed. An image that cannot be used (unreadable, not an
+    The results are written to the folder :data:`STAGING_NAME` in
+    ``out_dir`` as they are computed and moved into place when every image
+    is done, so a stopped run leaves the earlier results as they were, never
+    a mix of two runs. An image that cannot be used (unreadable, not an
     image, no colour, not CRBD's 320x240) gets no result and does not stop the
     others; its earlier result in ``out_dir``, if any, is deleted, so that
     no stale result of it is ever scored.
@@ -407,7 +413,7 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise CrbdError(f"out_dir must be a folder, got out_dir={str(out_dir)!r} (a file)")
-    ours = {result_name(n) for n in images} | {CONFIDENCE_NAME}
+    ours = {result_name(n) for n in images} | {CONFIDENCE_NAME, STAGING_NAME}
     others = sorted(p for p in out_dir.iterdir() if p.name not in ours) if out_dir.is_dir() else []
     if others and not overwrite:
         shown = ", ".join(p.name for p in others[:8]) + (", ..." if len(others) > 8 else "")
@@ -418,32 +424,27 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
             "crop_row_NNN.txt results after the run (other files are kept)"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
-    fits, problems, removed = {}, [], []
-    h, w = IMAGE_SIZE
-    for n, path in images.items():
-        out = out_dir / result_name(n)
-        try:
-            rgb = read_image(path)
-            if rgb.shape[:2] != IMAGE_SIZE:
-                raise CrbdError(f"image path={str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]} px; CRBD's images "
-                                f"and its result format are {w}x{h} (W x H)")
-        except CrbdError as exc:
-            msg = str(exc)
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise CrbdError(f"out_dir={str(out_dir)!r}: cannot write in this folder (permission denied or read-only)")
+    # the run's results wait in a staging folder and replace the folder's only when every image is done:
+    # a stopped run (Ctrl-C, SIGTERM) leaves the earlier results whole, never a mix of two runs
+    staging = out_dir / STAGING_NAME
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    try:
+        fits, unusable = _predict_into(staging, images, method, lines, plant_size, progress, fit_kwargs)
+        problems, removed = [], []
+        for n in fits:
+            os.replace(staging / result_name(n), out_dir / result_name(n))
+        for n, msg in unusable.items():
+            out = out_dir / result_name(n)
             if out.is_file() or out.is_symlink():
                 out.unlink()
                 removed.append(out)
                 msg += f"; deleted its earlier result {str(out)!r}"
             problems.append(msg)
-            continue
-        if method == "selfcal":
-            rows_x, fit = _package().predict_rows(rgb, **fit_kwargs)
-        else:
-            fit = _package().predict_with_method(rgb, method, lines=lines, plant_size=plant_size)
-            rows_x = fit.rows_x
-        write_rows(out, rows_x)
-        fits[n] = fit
-        if progress is not None:
-            progress(n, fit)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     conf_path = out_dir / CONFIDENCE_NAME
     if method != "selfcal":
         text = "".join(f"{result_name(n)}\t{f.confidence:.6f}\t{f.mount.status}\n" for n, f in fits.items())
@@ -455,6 +456,31 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         p.unlink()
         removed.append(p)
     return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+
+
+def _predict_into(folder: Path, images, method, lines, plant_size, progress, fit_kwargs):
+    """Predict each image into ``folder``: the fits by number, and the reason of each image that cannot be used."""
+    fits, unusable = {}, {}
+    h, w = IMAGE_SIZE
+    for n, path in images.items():
+        try:
+            rgb = read_image(path)
+            if rgb.shape[:2] != IMAGE_SIZE:
+                raise CrbdError(f"image path={str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]} px; CRBD's images "
+                                f"and its result format are {w}x{h} (W x H)")
+        except CrbdError as exc:
+            unusable[n] = str(exc)
+            continue
+        if method == "selfcal":
+            rows_x, fit = _package().predict_rows(rgb, **fit_kwargs)
+        else:
+            fit = _package().predict_with_method(rgb, method, lines=lines, plant_size=plant_size)
+            rows_x = fit.rows_x
+        write_rows(folder / result_name(n), rows_x)
+        fits[n] = fit
+        if progress is not None:
+            progress(n, fit)
+    return fits, unusable
 
 
 def _stale_results(paths) -> list[Path]:
