@@ -720,8 +720,8 @@ class _PngOverlays:
     place when the run ends, as the CSV's ``OUT.partial`` is renamed: a
     stopped run leaves the overlays of the earlier run as they were, and
     ``--resume`` goes on with the staged ones (``fresh``: an earlier run's
-    staged overlays are dropped first). Without it (rowlib calibrate) each PNG
-    is written in place, atomically.
+    staged overlays are dropped first). Without it (rowlib calibrate, and
+    rowlib measure --out -) each PNG is written in place, atomically.
     """
 
     def __init__(self, folder: Path, stems: dict[str, str], *, staged: bool = False, fresh: bool = False):
@@ -1153,7 +1153,8 @@ def _measure(args) -> int:
                 fps = next((s.fps for s in sources if s.fps), None) or 10.0
                 overlay = _Mp4Overlay(overlay_path, fps, camera.size)
             else:
-                overlay = _PngOverlays(overlay_path, stems, staged=True, fresh=not from_partial)
+                # staged as the CSV's rows are; with --out - the rows are out as they are measured, and so are they
+                overlay = _PngOverlays(overlay_path, stems, staged=out is not None, fresh=not from_partial)
         for src in sources:
             guidance.reset()            # the automatic tint (and plant volume) follow each input on its own
             stream.reset()              # and so do the masks averaged and the offset filter

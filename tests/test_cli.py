@@ -457,6 +457,11 @@ def test_a_stopped_run_leaves_the_earlier_overlays_and_resume_completes_the_new_
     resumed = {p.name: p.read_bytes() for p in over.glob("*.png")}
     assert resumed == {p.name: p.read_bytes() for p in (tmp_path / "ref").glob("*.png")} and resumed != earlier
     assert not (over / ".rowlib-partial").exists()
+    # with --out - the rows are out as they are measured, and so are their overlays: none staged
+    _interrupt_the_third_frame(monkeypatch)
+    assert run([d, "--crop", "maize", "--out", "-", tint_arg(tint), "--quiet", "--overlay", tmp_path / "live"],
+               capsys)[0] == 130
+    assert len(list((tmp_path / "live").glob("*.png"))) == 2 and not (tmp_path / "live" / ".rowlib-partial").exists()
 
 
 def test_inputs_that_give_no_frame_leave_the_earlier_csv_and_create_nothing(tmp_path, frames, tint, capsys):
