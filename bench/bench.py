@@ -73,6 +73,8 @@ import pandas as pd
 
 from rowlib import Camera, Crop, _colour_table
 from rowlib.guidance import ENGINES, Guidance, resolve_engine
+from rowlib.sources import MIN_SIZE_PX
+from rowlib.study._args import existing_folder, int_at_least, output_file
 from rowlib.study.crbd import CrbdError, resolve_crbd_dir
 from rowlib.study.results import atomic_write
 from rowlib.study.timing import TINTS, bench_table, compare_per_frame, exact_on, machine_description
@@ -127,6 +129,8 @@ def _size(text):
         h, w = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"sizes must look like 240x320, got {text!r}") from None
+    if h < MIN_SIZE_PX[0] or w < MIN_SIZE_PX[1]:
+        raise argparse.ArgumentTypeError(f"sizes must be at least {MIN_SIZE_PX[0]}x{MIN_SIZE_PX[1]}, got {text!r}")
     return h, w
 
 
@@ -137,25 +141,31 @@ def main(argv=None) -> int:
                         help="image sizes HxW, comma-separated (default 240x320,480x640)")
     parser.add_argument("--tint", default=",".join(TINTS),
                         help=f"tints, comma-separated, of {', '.join(TINTS)} (default both)")
-    parser.add_argument("--frames", type=int, default=16, help="distinct twin frames (default 16)")
-    parser.add_argument("--repeats", type=int, default=20, help="timed passes over the frames (default 20)")
-    parser.add_argument("--threads", type=int, default=None,
+    parser.add_argument("--frames", type=int_at_least(1), default=16, help="distinct twin frames (default 16)")
+    parser.add_argument("--repeats", type=int_at_least(1), default=20, help="timed passes over the frames (default 20)")
+    parser.add_argument("--threads", type=int_at_least(1), default=None,
                         help="OpenCV threads for both implementations (default: OpenCV's own choice)")
     fast_engines = tuple(e for e in ENGINES if e != "reference")
     parser.add_argument("--engine", default="auto", choices=fast_engines,
                         help="the fast path's engine (default: auto, numba where it is installed)")
     parser.add_argument("--csv", default=None, help="also write the table to this CSV file")
-    parser.add_argument("--photos", default=None,
+    parser.add_argument("--photos", type=existing_folder, default=None,
                         help="folder of the unrelated photographs (default: the CRBD images of "
                              "rowlib.study.crbd.resolve_crbd_dir; twin stills where there are none)")
-    parser.add_argument("--video-frames", type=int, default=60, help="frames of each twin drive video (default 60)")
+    parser.add_argument("--video-frames", type=int_at_least(1), default=60,
+                        help="frames of each twin drive video (default 60)")
     parser.add_argument("--baseline", default=None,
                         help="repo root of another checkout: time its default path against this one's")
-    parser.add_argument("--baseline-rounds", type=int, default=6,
+    parser.add_argument("--baseline-rounds", type=int_at_least(1), default=6,
                         help="alternating child processes per checkout with --baseline (default 6)")
     parser.add_argument("--stages", action="store_true",
                         help="only where a default-path frame's time goes, stage by stage (numba engine)")
     args = parser.parse_args(argv)
+    if args.csv is not None:
+        try:    # before the bench, not after it
+            output_file(args.csv, "--csv")
+        except ValueError as err:
+            parser.error(str(err))
     if args.stages:
         return stages(stream_frames(n_video=args.video_frames, photos=args.photos, n_photos=3 if args.smoke else None),
                       batches=3 if args.smoke else 15)

@@ -17,15 +17,18 @@ import warnings
 import numpy as np
 
 from rowlib import Camera, Crop, Guidance
+from rowlib.study._args import fraction, int_at_least, positive_float
 from rowlib.twin import FieldTwin
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-parser.add_argument("--crop", default="soybean")
-parser.add_argument("--scale", type=float, default=1.5)
-parser.add_argument("--per-offset", type=int, default=8)
-parser.add_argument("--step-m", type=float, default=0.03)
-parser.add_argument("--threshold", type=float, default=0.15)
+parser.add_argument("--crop", default="soybean", choices=("maize", "soybean"))
+parser.add_argument("--scale", type=positive_float, default=1.5, help="the twin's plants, times the crop's")
+parser.add_argument("--per-offset", type=int_at_least(2), default=8, help="frames per displacement")
+parser.add_argument("--step-m", type=positive_float, default=0.03, help="displacement step, metres")
+parser.add_argument("--threshold", type=fraction, default=0.15, help="the rejection threshold of the confidence")
 args = parser.parse_args()
+if args.step_m >= 0.5 * Crop.by_name(args.crop).row_spacing_m:
+    parser.error(f"--step-m {args.step_m:g}: no displacement fits within half a row spacing")
 
 camera, crop = Camera.paper(), Crop.by_name(args.crop)
 big = dataclasses.replace(crop, plant_height_m=crop.plant_height_m * args.scale,

@@ -89,12 +89,17 @@ def test_paper_layout_puts_cells_in_place():
     assert np.isfinite(t1.values).all()
 
 
-@pytest.mark.parametrize("argv, name", [(["--per-offset", "1"], "per_offset"), (["--step-m", "-0.01"], "step_m"),
-                                        (["--step-m", "nan"], "step_m"),
+@pytest.mark.parametrize("argv, name", [(["--per-offset", "1"], "argument --per-offset"),
+                                        (["--step-m", "-0.01"], "argument --step-m"),
+                                        (["--step-m", "nan"], "argument --step-m"),
                                         (["--preset", "field", "--beside", "field"], "--beside"),
                                         (["--deviations", "/nonexistent/list.csv"], "no deviations list")])
 def test_the_command_line_refuses_a_bad_option_before_running(tmp_path, capsys, argv, name):
-    assert check_main(argv + ["--out", str(tmp_path)]) == 2        # 1 is kept for a failed check
+    try:
+        status = check_main(argv + ["--out", str(tmp_path)])
+    except SystemExit as stop:                                      # argparse's refusal of a value
+        status = stop.code
+    assert status == 2                                              # 1 is kept for a failed check
     assert f"error: {name}" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 

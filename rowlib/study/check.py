@@ -60,6 +60,7 @@ from .metrics import summarize
 from .paper import load_paper_tables
 from .._validate import check_choice
 from ..twin.field import PRESETS, paper_preset_values
+from ._args import int_at_least, output_file, output_folder, positive_float
 from .results import RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table, save_table
 from .variants import ORDER
 
@@ -385,10 +386,10 @@ def _held_to_list(report, deviations, path, folder, suffix) -> bool:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.study.check", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--per-offset", type=int, default=12, help="frames per displacement (paper: 50)")
-    parser.add_argument("--step-m", type=float, default=0.02, help="displacement step, metres (paper: 0.01)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--per-offset", type=int_at_least(2), default=12, help="frames per displacement (paper: 50)")
+    parser.add_argument("--step-m", type=positive_float, default=0.02, help="displacement step, metres (paper: 0.01)")
+    parser.add_argument("--seed", type=int_at_least(0), default=0)
+    parser.add_argument("--workers", type=int_at_least(1), default=None, help="processes (default: all cores)")
     parser.add_argument("--out", default=str(RESULTS_DIR / "check"), help="folder of report.csv")
     parser.add_argument("--preset", choices=PRESETS, default="paper",
                         help="the twin: 'paper' (the paper's twin, identified on the calibration cells by make "
@@ -412,6 +413,9 @@ def main(argv=None) -> int:
             runs.append((args.beside, preset_options(args.beside), DEVIATIONS[args.beside]))
         paper_sweeps(per_offset=args.per_offset, step_m=args.step_m, seed=args.seed, **runs[0][1])
         lists = [load_deviations(path) for _, _, path in runs]
+        output_folder(args.out, "--out")
+        if args.beside is not None:
+            output_file(args.presets_table, "--presets-table")
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -42,6 +42,7 @@ from ..camera import Camera
 from ..cli import DEFAULT_MIN_CONFIDENCE
 from ..crop import Crop
 from ..guidance import Guidance
+from ._args import output_file
 from .results import REPO_ROOT, TABLES_DIR, save_table
 from .sweeps import Sweep, _setup, offsets_for
 from .timing import compare_per_frame, timing_frames
@@ -271,9 +272,16 @@ def main(argv=None) -> int:
                         help="the table to write (default results/tables/default_plant_size.csv)")
     parser.add_argument("--crbd-dir", help="the CRBD folder (default: ROWLIB_CRBD, else ../shared/crbd-train)")
     args = parser.parse_args(argv)
+    from . import crbd
+
     out = Path(args.out)
-    if out.suffix != ".csv":
-        print(f"error: --out must end in .csv, got {args.out!r}", file=sys.stderr)
+    try:    # before the sweeps, not after them
+        if out.suffix != ".csv":
+            raise ValueError(f"--out must end in .csv, got {args.out!r}")
+        output_file(out, "--out")
+        crbd.resolve_crbd_dir(args.crbd_dir)
+    except (ValueError, crbd.CrbdError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     table = default_plant_size_study(crbd_dir=args.crbd_dir, progress=lambda label: print(label, file=sys.stderr))
     save_table(table, out.stem, folder=out.parent, index=False)

@@ -51,6 +51,7 @@ import pandas as pd
 from ..camera import PAPER_DIST, Camera
 from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_value, preset_twin_settings, \
     read_preset_file
+from ._args import int_at_least, positive_float
 from .check import check_report, paper_sweeps, summarize_tables, tolerance
 from .metrics import summarize
 from .paper import load_paper_tables
@@ -524,24 +525,25 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rowlib.study.identify", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     s = sub.add_parser("search", help="the joint search (resumable: run it again to go on)")
-    s.add_argument("--trials", type=int, default=300, help="total trials (default 300)")
-    s.add_argument("--per-offset", type=int, default=6, help="frames per displacement in a trial (default 6)")
-    s.add_argument("--step-m", type=float, default=0.04, help="displacement step of a trial, metres (default 0.04)")
-    s.add_argument("--workers", type=int, default=None)
+    s.add_argument("--trials", type=int_at_least(1), default=300, help="total trials (default 300)")
+    s.add_argument("--per-offset", type=int_at_least(2), default=6, help="frames per displacement in a trial (default 6)")
+    s.add_argument("--step-m", type=positive_float, default=0.04,
+                   help="displacement step of a trial, metres (default 0.04)")
+    s.add_argument("--workers", type=int_at_least(1), default=None)
     c = sub.add_parser("confirm", help="the best trials at the check's size; the best becomes the preset")
-    c.add_argument("--top", type=int, default=5)
-    c.add_argument("--workers", type=int, default=None)
+    c.add_argument("--top", type=int_at_least(1), default=5)
+    c.add_argument("--workers", type=int_at_least(1), default=None)
     d = sub.add_parser("diagnose", help="one setting at a time about the identified preset: what each cell it "
                                         "misses would need (results/tables/paper_twin_cell_needs.csv)")
-    d.add_argument("--points", type=int, default=4, help="values of each float setting over its range (default 4)")
-    d.add_argument("--per-offset", type=int, default=6, help="frames per displacement (default 6, the search's)")
-    d.add_argument("--step-m", type=float, default=0.04, help="displacement step, metres (default 0.04, the search's)")
-    d.add_argument("--workers", type=int, default=None)
+    d.add_argument("--points", type=int_at_least(2), default=4,
+                   help="values of each float setting over its range (default 4)")
+    d.add_argument("--per-offset", type=int_at_least(2), default=6, help="frames per displacement (default 6, the search's)")
+    d.add_argument("--step-m", type=positive_float, default=0.04,
+                   help="displacement step, metres (default 0.04, the search's)")
+    d.add_argument("--workers", type=int_at_least(1), default=None)
     sub.add_parser("status", help="how far the search is")
     args = parser.parse_args(argv)
     if args.command == "search":
-        if args.trials < 1 or args.per_offset < 2 or not args.step_m > 0:
-            parser.error("--trials must be >= 1, --per-offset >= 2 and --step-m > 0")
         rows = run_search(args.trials, per_offset=args.per_offset, step_m=args.step_m, workers=args.workers,
                           progress=True)
         best = rows.sort_values("objective", ascending=False).iloc[0]
@@ -554,8 +556,6 @@ def main(argv=None) -> int:
         print(f"preset written: {PAPER_PRESET_FILE}")
         return 0
     if args.command == "diagnose":
-        if args.points < 2 or args.per_offset < 2 or not args.step_m > 0:
-            parser.error("--points must be >= 2, --per-offset >= 2 and --step-m > 0")
         table, needs = diagnose(points=args.points, per_offset=args.per_offset, step_m=args.step_m,
                                 workers=args.workers)
         print(table[["setting", "value", "calibration_within", "held_out_within", "claims_held"]].to_string(index=False))

@@ -43,6 +43,7 @@ from pathlib import Path
 import pandas as pd
 
 from .._io import atomic_write
+from ._args import existing_folder, output_file
 from .check import COUNTED_TABLES, PASS_FRACTION, TABLE_SPECS, evaluate_claims
 from .results import REPO_ROOT, RESULTS_DIR
 
@@ -561,11 +562,20 @@ def main(argv=None) -> int:
             parser.error("give the command after --")
         cut = rest.index("--")
         args = parser.parse_args(rest[:cut])
+        try:    # before the command runs
+            output_file(args.log, "--log")
+        except ValueError as exc:
+            parser.error(str(exc))
         return run_logged(rest[cut + 1:], target=args.target, log_path=args.log)
-    parser = argparse.ArgumentParser(prog="python -m rowlib.study.report", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m rowlib.study.report", description=__doc__.split("\n\n")[0],
+                                     epilog="python -m rowlib.study.report run TARGET [--log FILE] -- COMMAND runs "
+                                            "COMMAND and appends its row to the run log (make figures does)")
     parser.add_argument("what", nargs="?", choices=["readme"], default="readme", help="write results/README.md")
-    parser.add_argument("--results", default=str(RESULTS_DIR), help="the results folder (default: results/)")
+    parser.add_argument("--results", type=existing_folder, default=str(RESULTS_DIR),
+                        help="the results folder (default: results/)")
     args = parser.parse_args(argv)
+    if not (args.results / "tables").is_dir():
+        parser.error(f"--results {args.results} holds no tables/ folder: not a results folder of make figures")
     print(f"wrote {write_readme(args.results)}")
     return 0
 

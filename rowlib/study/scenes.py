@@ -72,6 +72,7 @@ from .._validate import check_int
 from ..camera import Camera
 from ..crop import Crop
 from ..twin import FieldTwin, TwinConfig
+from ._args import int_at_least, output_folder
 from .crbd import IMAGE_SIZE, GroundTruth, write_ground_truth
 
 __all__ = ["KINDS", "Scene", "draw_scene", "render_scene", "scene_ground_truth", "write_scenes", "main"]
@@ -471,11 +472,12 @@ def main(argv=None) -> int:
     """Command line: ``python -m rowlib.study.scenes OUT_DIR [--n 500] [--seed 0] [--overwrite]``."""
     parser = argparse.ArgumentParser(prog="python -m rowlib.study.scenes", description=__doc__.split("\n\n")[0])
     parser.add_argument("out_dir", help="folder for Images/, GT/, classification.tsv and kinds.csv")
-    parser.add_argument("--n", type=int, default=500, help="number of scenes (default 500)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the set (default 0)")
+    parser.add_argument("--n", type=int_at_least(1), default=500, help="number of scenes (default 500)")
+    parser.add_argument("--seed", type=int_at_least(0), default=0, help="seed of the set (default 0)")
     parser.add_argument("--overwrite", action="store_true", help="replace a set already in out_dir")
     args = parser.parse_args(argv)
     try:
+        output_folder(args.out_dir, "out_dir")
         rows = write_scenes(args.out_dir, args.n, seed=args.seed, overwrite=args.overwrite,
                             progress=(lambda n: print(f"\r{n}", end="", file=sys.stderr)) if sys.stderr.isatty() else None)
     except ValueError as exc:

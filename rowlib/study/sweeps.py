@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._validate import check_choice, check_positive
+from .._validate import check_choice, check_int, check_positive
 from ..camera import Camera
 from ..crop import Crop
 from .results import REPO_ROOT, RESULTS_DIR, atomic_write
@@ -78,6 +78,9 @@ def offsets_for(crop: Crop, *, range_fraction=0.30, step_m=0.01) -> tuple:
     """Displacements at ``step_m`` within +-``range_fraction`` of the row spacing, metres."""
     step_m = check_positive(step_m, "step_m")
     n = int(np.floor(range_fraction * crop.row_spacing_m / step_m + 1e-9))
+    if n < 1:   # one displacement: no linearity (r2) to measure
+        raise ValueError(f"step_m={step_m:g} gives a single displacement within +-{range_fraction * crop.row_spacing_m:g} "
+                         f"m ({crop.name}): at most {range_fraction * crop.row_spacing_m:g} m")
     return tuple(round(k * step_m, 6) for k in range(-n, n + 1))
 
 
@@ -116,6 +119,7 @@ class Sweep:
         object.__setattr__(self, "offsets_m", tuple(float(o) for o in self.offsets_m))
         if not self.offsets_m:
             raise ValueError("offsets_m must not be empty")
+        check_int(self.seed, "seed", 0)     # here, not in a worker process
         twin = self.twin
         if isinstance(twin, dict):
             twin = TwinConfig.from_settings(**twin)

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import check_int
+from ._args import existing_folder, int_at_least, output_folder
 from ..selfcal import fit_rows
 from . import crbd
 
@@ -492,14 +493,27 @@ def main(argv=None) -> int:
     from .results import TABLES_DIR
 
     parser = argparse.ArgumentParser(prog="python -m rowlib.study.tuning", description=__doc__.split("\n\n")[0])
-    parser.add_argument("scenes_dir", help="folder written by python -m rowlib.study.scenes")
+    parser.add_argument("scenes_dir", type=existing_folder, help="folder written by python -m rowlib.study.scenes")
     parser.add_argument("--crbd-dir", default=None, help="CRBD tuning split (default ../shared/crbd-train)")
     parser.add_argument("--tables-dir", default=str(TABLES_DIR), help="where the tuning_*.csv tables go")
-    parser.add_argument("--n-search", type=int, default=200, help="the search uses scenes 1..N (default 200)")
-    parser.add_argument("--passes", type=int, default=2, help="passes of the coordinate search (default 2)")
-    parser.add_argument("--top", type=int, default=5, help="candidates cross-validated on the real split (default 5)")
-    parser.add_argument("--folds", type=int, default=7, help="folds of the cross-validation (default 7)")
+    parser.add_argument("--n-search", type=int_at_least(1), default=200,
+                        help="the search uses scenes 1..N (default 200); the others are held out")
+    parser.add_argument("--passes", type=int_at_least(1), default=2, help="passes of the coordinate search (default 2)")
+    parser.add_argument("--top", type=int_at_least(1), default=5,
+                        help="candidates cross-validated on the real split (default 5)")
+    parser.add_argument("--folds", type=int_at_least(2), default=7, help="folds of the cross-validation (default 7)")
     args = parser.parse_args(argv)
+    try:    # before the search, not after it
+        output_folder(args.tables_dir, "--tables-dir")
+        numbers = crbd.list_images(args.scenes_dir / "Images")
+        if not any(n > args.n_search for n in numbers):
+            raise ValueError(f"--n-search {args.n_search}: the {len(numbers)} scenes of {args.scenes_dir} leave none "
+                             f"held out (numbers above N); give a smaller N")
+        real = crbd.list_images(crbd.resolve_crbd_dir(args.crbd_dir) / "Images")
+        if len(real) < args.folds:
+            raise ValueError(f"--folds {args.folds}: the real split has only {len(real)} images")
+    except (ValueError, crbd.CrbdError) as exc:
+        parser.error(str(exc))
 
     def show(cfg, s):
         moved = {k: v for k, v in cfg.items() if v != START[k]}

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from ...pattern import PLANT_SIZES
-from .files import SIGMAS, CrbdError, _missing_lines, score_files
+from .._args import int_at_least, output_file, output_folder
+from .files import SIGMAS, CrbdError, _missing_lines, list_images, score_files
 from .predictors import METHODS, predict_files
 
 # ---------------------------------------------------------------------------
@@ -90,6 +91,13 @@ def _cmd_score(args) -> int:
 def _cmd_confidence(args) -> int:
     from .compare import choose_confidence, confidence_candidates, confidence_rho
 
+    if args.table_dir:      # before the analysis: one table per root, each with a name of its own
+        _output(output_folder, args.table_dir, "--table-dir")
+        names = [_table_name(root) for root in args.roots]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise CrbdError(f"--table-dir: two roots end in the same folder name ({', '.join(twice)}): their tables "
+                            f"would be written to the same file; give roots of different names")
     for i, root in enumerate(args.roots):
         table = confidence_candidates(root)
         rho = confidence_rho(table)
@@ -100,10 +108,21 @@ def _cmd_confidence(args) -> int:
         if args.table_dir:
             from ..._io import atomic_write
 
-            name = Path(root).resolve().name or "root"
-            atomic_write(Path(args.table_dir) / f"confidence_candidates_{name}.csv",
+            atomic_write(Path(args.table_dir) / f"confidence_candidates_{_table_name(root)}.csv",
                          lambda p, t=table: t.to_csv(p, index=False))
     return 0
+
+
+def _output(check, path, option) -> Path:
+    """An output checked before the work (:mod:`rowlib.study._args`), its refusal a CrbdError (exit 2)."""
+    try:
+        return check(path, option)
+    except ValueError as exc:
+        raise CrbdError(str(exc)) from None
+
+
+def _table_name(root) -> str:
+    return Path(root).resolve().name or "root"
 
 
 def _cmd_thresholds(args) -> int:
@@ -111,8 +130,9 @@ def _cmd_thresholds(args) -> int:
     from ..results import TABLES_DIR
     from .compare import CALIBRATED_THRESHOLDS, calibrated_thresholds
 
+    out = _output(output_file, args.out if args.out else TABLES_DIR / CALIBRATED_THRESHOLDS, "--out")
+    list_images(Path(args.scenes_dir) / "Images")      # the scenes are there, before any work
     table = calibrated_thresholds(args.scenes_dir, n_search=args.n_search)
-    out = Path(args.out) if args.out else TABLES_DIR / CALIBRATED_THRESHOLDS
     atomic_write(out, lambda p: table.to_csv(p, index=False))
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     print(f"wrote {out}")
@@ -190,7 +210,8 @@ def main(argv=None) -> int:
                        "by rowlib.study.tuning.choose_threshold; write results/tables/calibrated_thresholds.csv, "
                        "which notebook 08's Table 2 reads.")
     t.add_argument("scenes_dir", help="the twin scenes of make scenes (Images/ and GT/)")
-    t.add_argument("--n-search", type=int, default=200, help="search scenes: numbers up to this (default 200)")
+    t.add_argument("--n-search", type=int_at_least(1), default=200,
+                   help="search scenes: numbers up to this (default 200)")
     t.add_argument("--out", default=None, help="the table to write (default results/tables/calibrated_thresholds.csv)")
     t.set_defaults(func=_cmd_thresholds)
     args = parser.parse_args(argv)
