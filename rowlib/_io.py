@@ -9,11 +9,34 @@ earlier good one is kept.
 from __future__ import annotations
 
 import os
+import signal
 import stat
 import tempfile
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "signals_held"]
+
+
+@contextmanager
+def signals_held():
+    """Hold Ctrl-C (SIGINT) and SIGTERM while the block runs: a commit of several renames ends whole.
+
+    Yields the list of the signals that came meanwhile (empty when none did);
+    the caller says so once the block is done. Outside the main thread, where
+    Python delivers no signal, it holds nothing.
+    """
+    got = []
+    if threading.current_thread() is not threading.main_thread():
+        yield got
+        return
+    previous = {s: signal.signal(s, lambda signum, frame: got.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield got
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def atomic_write(path, write) -> Path:

@@ -54,7 +54,7 @@ from .crop import Crop
 from .guidance import METHODS, Guidance
 from .measurement import Measurement
 from .mount import FrameMount, MountFit, fit_mount, row_polylines as mount_row_polylines
-from ._io import atomic_write
+from ._io import atomic_write, signals_held
 from .sources import MIN_SIZE_PX, ImageFile, RosBag, Video, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
@@ -386,7 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--resume", action="store_true",
                       help="measure only the frames that OUT.csv.partial (else OUT.csv) lacks and add them; the "
                            "file is checked first and left as it is if it is not rowlib's, or if its rows were "
-                           f"measured with other settings (OUT.csv{SETTINGS_SUFFIX})")
+                           f"measured with other settings (OUT.csv{SETTINGS_SUFFIX}; going on with a stopped run, "
+                           "its --overlay too)")
     mode.add_argument("--overwrite", action="store_true",
                       help="replace OUT.csv (keeping its permissions) and the overlays rowlib wrote (listed in "
                            f"the folder's {OVERLAY_MANIFEST}); rowlib never replaces a file it did not write")
@@ -560,15 +561,19 @@ def read_settings(path: Path) -> dict | None:
     return data
 
 
-def _check_resumed_settings(resumed: Path, settings: dict, notes: list):
-    """--resume: the rows of ``resumed`` were measured with ``settings`` (a note where none were recorded)."""
+def _check_resumed_settings(resumed: Path, settings: dict, *, stopped: bool):
+    """--resume: the rows of ``resumed`` were measured with ``settings``; going on with a ``stopped`` run's
+    ``OUT.partial``, with its overlay folder too (its staged overlays wait there)."""
     stored = read_settings(settings_path(resumed))
     if stored is None:
         raise UsageError(f"--resume: the settings of the rows of {resumed} are not recorded (no "
                          f"{settings_path(resumed).name} beside it: an earlier rowlib, or a file rowlib did not "
                          f"write), so they cannot be checked against this run's: --overwrite measures every frame "
                          f"again")
-    changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k)]
+    keys = set(stored) | set(settings)
+    if not stopped:     # a run that ended: its overlays are in place, the next run's may go elsewhere
+        keys.discard("overlay")
+    changed = [k for k in sorted(keys) if stored.get(k) != settings.get(k)]
     if changed:
         detail = "; ".join(f"{k}: {json.dumps(stored.get(k))} there, {json.dumps(settings.get(k))} now"
                            for k in changed)
@@ -581,7 +586,10 @@ class _CsvOut:
 
     ``kept`` is what a --resume run goes on from (the header and whole rows
     read by :func:`read_resume`); without it the file starts with the header.
-    With ``path`` None the rows go to standard output.
+    ``OUT.partial`` is written from the first row on (or at :meth:`commit`),
+    so a run that measures nothing leaves the files there as they were, an
+    earlier stopped run's ``OUT.partial`` too. With ``path`` None the rows go
+    to standard output.
     """
 
     def __init__(self, path: Path | None, *, kept: str = "", from_partial: bool = False, settings: dict | None = None):
@@ -590,11 +598,12 @@ class _CsvOut:
             self.partial, self.f = None, sys.stdout
             self._put(_format_row(HEADER))
             return
-        self.partial = partial_path(path)
-        start = kept or _format_row(HEADER)
-        atomic_write(self.partial, lambda tmp: tmp.write_text(start, encoding="utf-8", newline=""))
-        text = json.dumps(settings or {}, indent=1) + "\n"
-        atomic_write(settings_path(self.partial), lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        self.partial, self.f = partial_path(path), None
+        self._start, self._settings = kept or _format_row(HEADER), json.dumps(settings or {}, indent=1) + "\n"
+
+    def _open(self):
+        atomic_write(self.partial, lambda tmp: tmp.write_text(self._start, encoding="utf-8", newline=""))
+        atomic_write(settings_path(self.partial), lambda tmp: tmp.write_text(self._settings, encoding="utf-8"))
         self.f = open(self.partial, "a", encoding="utf-8", newline="")
 
     def _put(self, text: str):
@@ -606,6 +615,8 @@ class _CsvOut:
                           str(self.partial)) from None
 
     def write(self, values):
+        if self.f is None:
+            self._open()
         self._put(_format_row(values))
         self.n += 1
 
@@ -614,6 +625,8 @@ class _CsvOut:
         if self.partial is None:
             self.f.flush()
             return
+        if self.f is None:      # no new row (a --resume with nothing left to measure): the file all the same
+            self._open()
         self.f.close()
         try:
             mode = stat.S_IMODE(self.path.stat().st_mode)
@@ -624,17 +637,20 @@ class _CsvOut:
         os.replace(settings_path(self.partial), settings_path(self.path))
 
     def abandon(self):
-        """The run stopped: ``OUT`` stays as it was; ``OUT.partial`` keeps its rows unless it has none new."""
-        if self.partial is None:
-            self.f.flush()
-            return
-        self.f.close()
-        if self.n == 0 and not self.from_partial:
-            self.partial.unlink(missing_ok=True)
-            settings_path(self.partial).unlink(missing_ok=True)
+        """The run stopped: ``OUT`` stays as it was, and ``OUT.partial`` holds its rows (written from its first)."""
+        if self.f is not None:
+            self.f.flush() if self.partial is None else self.f.close()
 
     def kept_partial(self) -> bool:
         return self.partial is not None and self.partial.exists()
+
+    def rows_in_partial(self) -> int:
+        """The whole rows ``OUT.partial`` holds (this run's, and those of the run it went on from)."""
+        try:
+            with open(self.partial, "rb") as f:
+                return max(sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b"")) - 1, 0)
+        except FileNotFoundError:
+            return 0
 
 
 def _umask() -> int:
@@ -725,16 +741,22 @@ class _PngOverlays:
     """
 
     def __init__(self, folder: Path, stems: dict[str, str], *, staged: bool = False, fresh: bool = False):
-        self.folder, self.stems = folder, stems
-        folder.mkdir(parents=True, exist_ok=True)
+        self.folder, self.stems, self.fresh = folder, stems, fresh
         self.manifest = _manifest(folder)
         self.staging = folder / OVERLAY_STAGING if staged else None
+        self._ready = False     # nothing on disk before the first overlay: a run that measures nothing leaves all
+
+    def _prepare(self):
+        self.folder.mkdir(parents=True, exist_ok=True)
         if self.staging is not None:
-            if fresh:
+            if self.fresh:
                 shutil.rmtree(self.staging, ignore_errors=True)
             self.staging.mkdir(exist_ok=True)
+        self._ready = True
 
     def write(self, source: str, frame: int, bgr: np.ndarray):
+        if not self._ready:
+            self._prepare()
         ok, buf = cv2.imencode(".png", bgr)
         if not ok:
             raise RuntimeError("cv2.imencode could not encode the overlay as PNG")
@@ -746,7 +768,7 @@ class _PngOverlays:
 
     def commit(self):
         """The run ended: the staged PNGs replace the folder's."""
-        if self.staging is None:
+        if self.staging is None or not self.staging.is_dir():
             return
         for name in sorted(os.listdir(self.staging)):
             if name in self.manifest:      # never a temporary file of a killed write
@@ -1119,7 +1141,8 @@ def _measure(args) -> int:
     done, kept, from_partial = {}, "", False
     settings = run_settings(camera, crop, method=args.method, lines="all" if lines is None else lines,
                             plant_size=args.plant_size, tint=args.tint, min_confidence=min_conf,
-                            offset_filter=args.offset_filter, fps=args.fps, mask_frames=args.mask_frames)
+                            offset_filter=args.offset_filter, fps=args.fps, mask_frames=args.mask_frames,
+                            overlay=None if overlay_path is None else str(overlay_path))
     if out is not None:
         for path in (out, partial_path(out)):
             read_settings(settings_path(path))      # refuses a file there that rowlib did not write
@@ -1128,8 +1151,8 @@ def _measure(args) -> int:
         resumed = next((p for p in (partial_path(out), out) if p.exists()), None)
         if resumed is not None:
             done, kept = read_resume(resumed)
-            _check_resumed_settings(resumed, settings, notes)
             from_partial = resumed != out
+            _check_resumed_settings(resumed, settings, stopped=from_partial)
 
     total = sum(len(s) for s in sources) - sum(len(done.get(s.name, ())) for s in sources if not s.live)
     if args.max_frames:
@@ -1236,11 +1259,15 @@ def _measure(args) -> int:
         _err(f"rowlib measure: no frame could be measured ({n_bad} not measured, named above): "
              f"{_stopped(csv_out, out, n_ok)}")
         return 2
-    _close(csv_out, overlay, bar, clean=True)
-    if not args.quiet:
-        _err(f"rowlib measure: {n_ok} frames measured, {n_accepted} accepted (confidence >= {min_conf:g}), "
-             f"{n_bad} not measured{' (named above)' if n_bad else ''}; wrote "
-             f"{'standard output' if out is None else out}")
+    with signals_held() as held:    # the CSV and the overlays move into place together, whole
+        _close(csv_out, overlay, bar, clean=True)
+        if held:
+            _err(f"rowlib measure: note: stopped as the run ended: {'standard output' if out is None else out} "
+                 f"and the overlays are this run's, complete")
+        if not args.quiet:
+            _err(f"rowlib measure: {n_ok} frames measured, {n_accepted} accepted (confidence >= {min_conf:g}), "
+                 f"{n_bad} not measured{' (named above)' if n_bad else ''}; wrote "
+                 f"{'standard output' if out is None else out}")
     return 2 if n_bad else 0
 
 
@@ -1251,8 +1278,8 @@ def _stopped(csv_out, out: Path | None, n_ok: int) -> str:
     before = f"{out} is as it was" if out.exists() else f"{out} is not written"
     if not csv_out.kept_partial():
         return f"{before}; no frame was measured"
-    return (f"{before}; {csv_out.partial} holds the {n_ok} frames measured so far, as whole rows (run again with "
-            f"--resume to go on)")
+    return (f"{before}; {csv_out.partial} holds the {csv_out.rows_in_partial()} frames measured so far, as whole "
+            f"rows (run again with --resume to go on)")
 
 
 def _close(csv_out, overlay, bar, *, clean: bool):

@@ -420,6 +420,15 @@ def test_overlay_named_as_the_csv_is_refused_before_anything_is_written(tmp_path
         assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
 
 
+def _four_frames(tmp_path, frames) -> Path:
+    """A folder of four twin frames, f0.png to f3.png."""
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(4):
+        write_png(d / f"f{i}.png", frames[i % 3])
+    return d
+
+
 def _interrupt_the_third_frame(monkeypatch) -> list:
     """Ctrl-C on the third frame Guidance measures; returns the list of calls (clear it to count again)."""
     real, calls = Guidance.measure, []
@@ -437,10 +446,7 @@ def _interrupt_the_third_frame(monkeypatch) -> list:
 def test_a_stopped_run_leaves_the_earlier_overlays_and_resume_completes_the_new_ones(tmp_path, frames, tint,
                                                                                      monkeypatch, capsys):
     # the PNGs of a run that has not ended wait in the folder's .rowlib-partial/, as its rows in OUT.partial
-    d = tmp_path / "in"
-    d.mkdir()
-    for i in range(4):
-        write_png(d / f"f{i}.png", frames[i % 3])
+    d = _four_frames(tmp_path, frames)
     over, out = tmp_path / "over", tmp_path / "o.csv"
     common = ["--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overlay", over]
     assert run([d, *common], capsys)[0] == 0
@@ -462,6 +468,64 @@ def test_a_stopped_run_leaves_the_earlier_overlays_and_resume_completes_the_new_
     assert run([d, "--crop", "maize", "--out", "-", tint_arg(tint), "--quiet", "--overlay", tmp_path / "live"],
                capsys)[0] == 130
     assert len(list((tmp_path / "live").glob("*.png"))) == 2 and not (tmp_path / "live" / ".rowlib-partial").exists()
+
+
+def test_a_stopped_runs_work_survives_a_run_that_measures_nothing_and_is_resumed_only_with_its_overlays(
+        tmp_path, frames, tint, monkeypatch, capsys):
+    d = _four_frames(tmp_path, frames)
+    over, out = tmp_path / "over", tmp_path / "o.csv"
+    common = ["--crop", "maize", "--out", out, tint_arg(tint), "--quiet"]
+    calls = _interrupt_the_third_frame(monkeypatch)
+    assert run([d, *common, "--overlay", over], capsys)[0] == 130
+    partial, staged = tmp_path / "o.csv.partial", over / ".rowlib-partial"
+    kept = partial.read_bytes(), sorted(p.name for p in staged.iterdir())
+    assert len(kept[1]) == 2
+    # a mistyped input with --overwrite deleted the stopped run's rows and overlays
+    status, err = run([tmp_path / "nope.png", *common[:-1], "--overlay", over, "--overwrite"], capsys)
+    assert status == 2 and f"{partial} holds the 2 frames measured so far" in err
+    assert (partial.read_bytes(), sorted(p.name for p in staged.iterdir())) == kept
+    # ... and created the overlay folder it was given
+    assert run([tmp_path / "nope.png", *common, "--overlay", tmp_path / "a" / "b"], capsys)[0] == 2
+    assert not (tmp_path / "a").exists()
+    # going on with the stopped run's rows needs its overlay folder, where their overlays wait
+    status, err = run([d, *common, "--overlay", tmp_path / "elsewhere", "--resume"], capsys)
+    assert status == 2 and "other settings (overlay: " in err and partial.read_bytes() == kept[0]
+    calls.clear()
+    assert run([d, *common, "--overlay", over, "--resume"], capsys)[0] == 0
+    assert len(calls) == 2 and len(list(over.glob("*.png"))) == 4 and not staged.exists()
+    monkeypatch.undo()      # no more Ctrl-C
+    # a run that ended: the next may put its overlays elsewhere
+    write_png(d / "f4.png", frames[0][::-1].copy())
+    assert run([d, *common, "--overlay", tmp_path / "elsewhere", "--resume"], capsys)[0] == 0
+    assert len(read_rows(out)) == 5 and len(list((tmp_path / "elsewhere").glob("*.png"))) == 1
+
+
+def test_a_stop_while_the_outputs_move_into_place_waits_for_them(tmp_path, frames, tint, monkeypatch, capsys):
+    # a Ctrl-C among the renames left a CSV of the new run beside overlays half old, half new
+    import signal
+
+    import rowlib.cli as cli
+
+    d = _four_frames(tmp_path, frames)
+    over, out = tmp_path / "over", tmp_path / "o.csv"
+    common = ["--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overlay", over]
+    assert run([d, *common], capsys)[0] == 0
+    real_commit = cli._CsvOut.commit
+
+    def commit(self):      # Ctrl-C after the CSV is in place, before the overlays are
+        real_commit(self)
+        signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(cli._CsvOut, "commit", commit)
+    status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint), "--overlay", over, "--method", "single",
+                       "--overwrite"], capsys)
+    monkeypatch.setattr(cli._CsvOut, "commit", real_commit)
+    assert status == 0 and "stopped as the run ended" in err
+    assert run([d, "--crop", "maize", "--out", tmp_path / "ref.csv", tint_arg(tint), "--quiet", "--overlay",
+                tmp_path / "ref", "--method", "single"], capsys)[0] == 0
+    assert {p.name: p.read_bytes() for p in over.glob("*.png")} == {
+        p.name: p.read_bytes() for p in (tmp_path / "ref").glob("*.png")}
+    assert out.read_bytes() == (tmp_path / "ref.csv").read_bytes().replace(b"ref.csv", b"o.csv")
 
 
 def test_inputs_that_give_no_frame_leave_the_earlier_csv_and_create_nothing(tmp_path, frames, tint, capsys):
@@ -551,10 +615,7 @@ def test_resume_refuses_a_foreign_csv(tmp_path, frames, tint, capsys):
 
 
 def test_interrupt_leaves_whole_rows_and_status_130(tmp_path, frames, tint, monkeypatch, capsys):
-    d = tmp_path / "in"
-    d.mkdir()
-    for i in range(4):
-        write_png(d / f"f{i}.png", frames[i % 3])
+    d = _four_frames(tmp_path, frames)
     calls = _interrupt_the_third_frame(monkeypatch)
     out = tmp_path / "out.csv"
     status, err = run([d, "--crop", "maize", "--out", out, tint_arg(tint)], capsys)
@@ -831,10 +892,7 @@ def _raise(exc):
 ])
 def test_a_run_that_stops_leaves_the_previous_output_as_it_was(tmp_path, frames, tint, monkeypatch, capsys,
                                                                stop, status):
-    d = tmp_path / "in"
-    d.mkdir()
-    for i in range(4):
-        write_png(d / f"f{i}.png", frames[i % 3])
+    d = _four_frames(tmp_path, frames)
     out = tmp_path / "out.csv"
     args = [d, "--crop", "maize", "--out", out, tint_arg(tint), "--quiet"]
     assert run(args, capsys)[0] == 0

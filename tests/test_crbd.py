@@ -632,6 +632,27 @@ def test_a_stopped_predict_leaves_the_earlier_results_whole(tmp_path, capsys, mo
     assert {p.name: p.read_bytes() for p in out_dir.iterdir()} == before
 
 
+def test_a_stop_while_predict_moves_its_results_in_waits_for_them(tmp_path, capsys, monkeypatch):
+    # a SIGTERM among the renames ended the run with 143 and a folder of two runs
+    import signal
+
+    from rowlib.study.crbd import predictors
+
+    images = image_folder(tmp_path)
+    assert cli(capsys, "predict", images, tmp_path / "ref")[0] == 0
+    real = predictors._commit_results
+
+    def commit(*args):
+        signal.raise_signal(signal.SIGTERM)
+        return real(*args)
+
+    monkeypatch.setattr(predictors, "_commit_results", commit)
+    status, out, err = cli(capsys, "predict", images, tmp_path / "out")
+    assert status == 0 and "wrote 3 of 3 results" in out
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == {
+        p.name: p.read_bytes() for p in (tmp_path / "ref").iterdir()}
+
+
 @needs_crbd
 def test_crbd_ground_truth_passes_the_horizon_check_and_its_cuts_do_not():
     for n in crbd.list_images(CRBD / "Images"):

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ...pattern import PLANT_SIZES
+from ..._io import signals_held
 from .._args import int_at_least, output_file, output_folder
 from .files import SIGMAS, CrbdError, _missing_lines, list_images, score_files
 from .predictors import METHODS, predict_files
@@ -45,7 +46,11 @@ def _cmd_predict(args) -> int:
     lines = None if args.lines in (None, "all") else int(args.lines)
     report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite, method=args.method, lines=lines,
                            plant_size=args.plant_size or "nominal")
-    dt = time.perf_counter() - t0
+    with signals_held():    # the results are in place: a stop now would not leave them "as they were"
+        return _report_predict(args, report, time.perf_counter() - t0)
+
+
+def _report_predict(args, report, dt) -> int:
     for msg in report.problems:
         _warn(msg)
     for path in report.removed:

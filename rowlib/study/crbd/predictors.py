@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from ... import mount
-from ..._io import atomic_write
+from ..._io import atomic_write, signals_held
 from ..._validate import check_choice, check_fraction, check_int, check_rgb
 from ...camera import Camera
 from ...crop import Crop
@@ -433,18 +433,26 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
     staging.mkdir()
     try:
         fits, unusable = _predict_into(staging, images, method, lines, plant_size, progress, fit_kwargs)
-        problems, removed = [], []
-        for n in fits:
-            os.replace(staging / result_name(n), out_dir / result_name(n))
-        for n, msg in unusable.items():
-            out = out_dir / result_name(n)
-            if out.is_file() or out.is_symlink():
-                out.unlink()
-                removed.append(out)
-                msg += f"; deleted its earlier result {str(out)!r}"
-            problems.append(msg)
+        with signals_held():    # every image done: the folder changes whole, a Ctrl-C waits for it
+            removed = _commit_results(out_dir, staging, fits, unusable, method, _stale_results(others) if overwrite
+                                      else [])
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+    problems = [msg + (f"; deleted its earlier result {str(out_dir / result_name(n))!r}"
+                       if out_dir / result_name(n) in removed else "") for n, msg in unusable.items()]
+    return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+
+
+def _commit_results(out_dir: Path, staging: Path, fits, unusable, method, stale) -> list[Path]:
+    """Move the staged results in; delete the unusable images' earlier ones and ``stale``; the files deleted."""
+    removed = []
+    for n in fits:
+        os.replace(staging / result_name(n), out_dir / result_name(n))
+    for n in unusable:
+        out = out_dir / result_name(n)
+        if out.is_file() or out.is_symlink():
+            out.unlink()
+            removed.append(out)
     conf_path = out_dir / CONFIDENCE_NAME
     if method != "selfcal":
         text = "".join(f"{result_name(n)}\t{f.confidence:.6f}\t{f.mount.status}\n" for n, f in fits.items())
@@ -452,10 +460,10 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
     elif conf_path.is_file():
         conf_path.unlink()
         removed.append(conf_path)
-    for p in _stale_results(others) if overwrite else ():
+    for p in stale:
         p.unlink()
         removed.append(p)
-    return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+    return removed
 
 
 def _predict_into(folder: Path, images, method, lines, plant_size, progress, fit_kwargs):
