@@ -49,6 +49,8 @@ _OPENCV_DIST_SIZES = (4, 5, 8, 12, 14)
 
 #: The image types :meth:`Camera.undistort` and :meth:`Camera.distort` remap (``cv2.remap``'s, and bool masks).
 _REMAP_DTYPES = tuple(np.dtype(t) for t in (np.bool_, np.uint8, np.uint16, np.int16, np.float32, np.float64))
+#: ... and the most channels OpenCV's Python binding wraps for them.
+_REMAP_MAX_CHANNELS = 128
 
 # OpenCV's undistortPoints runs 5 iterations by default, which leaves errors of
 # several hundredths of a pixel in the corners of a strongly distorted lens.
@@ -141,7 +143,7 @@ class Camera:
             if fx <= 0 or fy <= 0:
                 raise ValueError(f"focal lengths must be > 0, got intrinsics={self.intrinsics!r}")
             h, w = self.size
-            if not (0 <= cx <= w and 0 <= cy <= h):
+            if not (-0.5 <= cx <= w - 0.5 and -0.5 <= cy <= h - 0.5):    # pixel centres at 0 .. W - 1
                 raise ValueError(f"the principal point (cx, cy) = ({cx:g}, {cy:g}) must lie in the {w}x{h} image "
                                  f"(size=(H, W)={self.size}): intrinsics=({fx:g}, {fy:g}, {cx:g}, {cy:g})")
             set_(self, "intrinsics", (fx, fy, cx, cy))
@@ -298,7 +300,7 @@ class Camera:
 
         if not isinstance(crop, Crop):
             raise TypeError(f"crop must be a rowlib.Crop, got {type(crop).__name__}")
-        if isinstance(frames, np.ndarray):
+        if isinstance(frames, np.ndarray) and (frames.ndim == 2 or (frames.ndim == 3 and frames.shape[-1] == 3)):
             raise ValueError(f"frames must be a sequence of frames (a list of (H, W, 3) arrays), got one array of "
                              f"shape {frames.shape}: pass [frame]")
         fit = fit_mount(frames, crop.row_spacing_m, fov_deg=fov_deg, dist=dist, size=size,
@@ -518,8 +520,9 @@ class Camera:
         if image.dtype not in _REMAP_DTYPES:
             raise ValueError(f"{name}: image must be bool, uint8, uint16, int16, float32 or float64, "
                              f"got dtype {image.dtype}")
-        if image.ndim not in (2, 3) or (image.ndim == 3 and not 1 <= image.shape[2] <= 4):
-            raise ValueError(f"{name}: image must be (H, W) or (H, W, C) with 1 to 4 channels, got shape {image.shape}")
+        if image.ndim not in (2, 3) or (image.ndim == 3 and not 1 <= image.shape[2] <= _REMAP_MAX_CHANNELS):
+            raise ValueError(f"{name}: image must be (H, W) or (H, W, C) with 1 to {_REMAP_MAX_CHANNELS} channels, "
+                             f"got shape {image.shape}")
         if image.dtype == np.bool_:
             out = cv2.remap(image.view(np.uint8), *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
             return out.view(np.bool_)

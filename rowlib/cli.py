@@ -647,8 +647,8 @@ class _CsvOut:
     def rows_in_partial(self) -> int:
         """The whole rows ``OUT.partial`` holds (this run's, and those of the run it went on from)."""
         try:
-            with open(self.partial, "rb") as f:
-                return max(sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b"")) - 1, 0)
+            with open(self.partial, encoding="utf-8", errors="replace", newline="") as f:
+                return max(sum(1 for _ in csv.reader(f)) - 1, 0)     # a quoted newline in a name is one row
         except FileNotFoundError:
             return 0
 
@@ -1142,7 +1142,7 @@ def _measure(args) -> int:
     settings = run_settings(camera, crop, method=args.method, lines="all" if lines is None else lines,
                             plant_size=args.plant_size, tint=args.tint, min_confidence=min_conf,
                             offset_filter=args.offset_filter, fps=args.fps, mask_frames=args.mask_frames,
-                            overlay=None if overlay_path is None else str(overlay_path))
+                            overlay=None if overlay_path is None else os.path.realpath(overlay_path))
     if out is not None:
         for path in (out, partial_path(out)):
             read_settings(settings_path(path))      # refuses a file there that rowlib did not write
@@ -1253,8 +1253,9 @@ def _measure(args) -> int:
         else:
             _err("rowlib measure: (run with --debug for the traceback)")
         return 1
-    if n_ok == 0 and n_bad:
-        # every input was unreadable (a typo in a path): the earlier results are kept, nothing is created
+    if n_ok == 0 and n_bad and not kept:
+        # every input was unreadable (a typo in a path) and no run is gone on from: the earlier results are kept,
+        # nothing is created (a --resume whose frames are all done ends its run, the unreadable ones named)
         _close(csv_out, overlay, bar, clean=False)
         _err(f"rowlib measure: no frame could be measured ({n_bad} not measured, named above): "
              f"{_stopped(csv_out, out, n_ok)}")

@@ -255,9 +255,12 @@ def test_a_principal_point_outside_the_image_is_refused(cam):
     K[1, 2] = 119.5 + 1.732 * cam.fy
     with pytest.raises(ValueError, match=r"the principal point \(cx, cy\) = \(159.5, 621.27\) must lie in the 320x240"):
         Camera.from_opencv(K, cam.dist, cam.size, 1.1, 45)
-    with pytest.raises(ValueError, match="principal point"):
-        Camera(1.1, 45, intrinsics=(277.0, 289.0, 1e6, 120.0))
-    Camera(1.1, 45, intrinsics=(277.0, 289.0, 0.0, 240.0))     # on the image's edge: allowed
+    for cx, cy in ((1e6, 120.0), (-0.6, 120.0), (159.5, 239.6)):
+        with pytest.raises(ValueError, match="principal point"):
+            Camera(1.1, 45, intrinsics=(277.0, 289.0, cx, cy))
+    # on the image's edges (pixel centres at 0 .. W - 1): allowed, and so is the camera resized
+    edge = Camera(1.1, 45, intrinsics=(277.0, 289.0, -0.5, 239.5))
+    assert edge.resized((120, 160)).intrinsics[2:] == (-0.5, 119.5)
 
 
 def test_a_distortion_without_inverse_at_the_bottom_names_dist():
@@ -271,7 +274,7 @@ def test_from_opencv_without_dist_says_none(cam):
 
 
 @pytest.mark.parametrize("image, why", [(np.zeros((240, 320), np.int64), "dtype int64"),
-                                        (np.zeros((240, 320, 600), np.uint8), "1 to 4 channels")])
+                                        (np.zeros((240, 320, 600), np.uint8), "1 to 128 channels")])
 def test_undistort_names_an_image_opencv_cannot_remap(cam, image, why):
     for call in (cam.undistort, cam.distort):
         with pytest.raises(ValueError, match=why):
@@ -291,6 +294,10 @@ def test_from_rows_names_a_crop_or_frames_of_the_wrong_kind(cam):
         Camera.from_rows([frame], "maize")
     with pytest.raises(ValueError, match=r"got one array of shape \(240, 320, 3\): pass \[frame\]"):
         Camera.from_rows(frame, Crop.maize())
+    with pytest.raises(ValueError, match=r"got one array of shape \(240, 320\)"):
+        Camera.from_rows(np.zeros((240, 320), bool), Crop.maize())
+    with pytest.raises(ValueError, match="no rows"):       # a stack of frames is a sequence of them
+        Camera.from_rows(np.stack([frame, frame]), Crop.maize())
 
 
 # ---------------------------------------------------------------- property-based: a Camera or a ValueError

@@ -500,6 +500,41 @@ def test_a_stopped_runs_work_survives_a_run_that_measures_nothing_and_is_resumed
     assert len(read_rows(out)) == 5 and len(list((tmp_path / "elsewhere").glob("*.png"))) == 1
 
 
+def test_resume_ends_a_stopped_run_whose_other_input_is_unreadable(tmp_path, frames, tint, monkeypatch, capsys):
+    # every readable frame measured before the stop: --resume measured none, and refused to end the run
+    d = _four_frames(tmp_path, frames)
+    (d / "zbad.png").write_bytes(b"not an image")
+    over, out = tmp_path / "over", tmp_path / "o.csv"
+    common = ["--crop", "maize", "--out", out, tint_arg(tint), "--quiet", "--overlay", over]
+    real_commit = __import__("rowlib.cli", fromlist=["_CsvOut"])._CsvOut.commit
+
+    def stop_instead(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("rowlib.cli._CsvOut.commit", stop_instead)   # Ctrl-C once every frame is measured
+    assert run([d, *common], capsys)[0] == 130
+    monkeypatch.setattr("rowlib.cli._CsvOut.commit", real_commit)
+    assert not out.exists() and (tmp_path / "o.csv.partial").exists()
+    status, err = run([d, *common, "--resume"], capsys)
+    assert status == 2 and "zbad.png" in err and len(read_rows(out)) == 4
+    assert len(list(over.glob("*.png"))) == 4 and not (over / ".rowlib-partial").exists()
+
+
+def test_resume_knows_the_overlay_folder_by_its_place_not_its_spelling(tmp_path, frames, tint, monkeypatch, capsys):
+    d = _four_frames(tmp_path, frames)
+    _interrupt_the_third_frame(monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    common = ["--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint), "--quiet"]
+    assert run([d, *common, "--overlay", "over"], capsys)[0] == 130
+    (tmp_path / "sub").mkdir()
+    monkeypatch.chdir(tmp_path / "sub")             # "over" from here is another folder
+    status, err = run([d, *common, "--overlay", "over", "--resume"], capsys)
+    assert status == 2 and "other settings (overlay: " in err
+    monkeypatch.undo()
+    assert run([d, *common, "--overlay", tmp_path / "over", "--resume"], capsys)[0] == 0    # the same, spelt out
+    assert len(list((tmp_path / "over").glob("*.png"))) == 4
+
+
 def test_a_stop_while_the_outputs_move_into_place_waits_for_them(tmp_path, frames, tint, monkeypatch, capsys):
     # a Ctrl-C among the renames left a CSV of the new run beside overlays half old, half new
     import signal

@@ -648,7 +648,7 @@ def test_a_stop_while_predict_moves_its_results_in_waits_for_them(tmp_path, caps
 
     monkeypatch.setattr(predictors, "_commit_results", commit)
     status, out, err = cli(capsys, "predict", images, tmp_path / "out")
-    assert status == 0 and "wrote 3 of 3 results" in out
+    assert status == 0 and "wrote 3 of 3 results" in out and "stopped as the run ended" in err
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == {
         p.name: p.read_bytes() for p in (tmp_path / "ref").iterdir()}
 

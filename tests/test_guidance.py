@@ -79,18 +79,25 @@ def test_histogram_methods_refuse_lines_and_a_non_bool_undistort(cam, soy, metho
 
 
 def test_read_only_frames_find_the_kernels_compiled(cam, soy):
-    # np.asarray of a PIL image is read-only: a numba type of its own, compiled on the first such frame (9 s)
-    g = Guidance(cam, soy, target_ab=(-40.0, 40.0))
-    if g.engine != "numba":
-        pytest.skip("numba is not installed")
-    from numba import typeof
-    from rowlib import _kernels
-    frame = np.zeros((240, 320, 3), np.uint8)
-    frame.flags.writeable = False
-    compiled = [sig[0] for sig in _kernels.window_measure.signatures]
-    assert typeof(frame) in compiled and typeof(np.zeros((240, 320, 3), np.uint8)) in compiled
-    bits = [sig[2] for sig in _kernels.window_measure.signatures]
-    assert typeof(g._fast._bits) in bits
+    # np.asarray of a PIL image is read-only: a numba type of its own, compiled on the first such frame (9 s);
+    # in a process of its own, so that no other test has compiled that type before
+    pytest.importorskip("numba")
+    code = """
+import numpy as np
+from numba import typeof
+from rowlib import Camera, Crop, Guidance, _kernels
+g = Guidance(Camera.paper(), Crop.soybean(), target_ab=(-40.0, 40.0))
+frame = np.zeros((240, 320, 3), np.uint8)
+frame.flags.writeable = False
+compiled = [sig[0] for sig in _kernels.window_measure.signatures]
+bits = [sig[2] for sig in _kernels.window_measure.signatures]
+print(typeof(frame) in compiled, typeof(np.zeros((240, 320, 3), np.uint8)) in compiled, typeof(g._fast._bits) in bits)
+"""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert done.stdout.split() == ["True", "True", "True"], done.stderr
 
 
 @pytest.mark.parametrize("radius_ab", [(0.0, 40.0), (14.0,)])

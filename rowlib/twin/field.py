@@ -235,9 +235,10 @@ class TwinConfig:
         finite, |value| <= 1 (0: straight rows, the paper's twin). Not in
         the paper: CRBD's real rows are mostly curved.
     yaw_pivot_m : float or None
-        Ground distance ``Y`` (metres ahead of the camera's foot, >= 0) of
-        the point the rows yaw about, where the offset is defined; None: the
-        ground point at the image centre (the paper does not say).
+        Ground distance ``Y`` (metres ahead of the camera's foot, >= 0 and
+        no farther than the farthest ground in view) of the point the rows
+        yaw about, where the offset is defined; None: the ground point at the
+        image centre (the paper does not say).
     plant_dither_m : float
         Standard deviation of each crop plant's lateral position about its
         sowing line, metres, >= 0 (the paper's "dither respect theoretical
@@ -294,7 +295,7 @@ class TwinConfig:
     double: float = _setting(0.0, "fraction of the plants", "[0, 1]", check_fraction)
     vp_noise_deg: float = _setting(5.0, "deg", "[0, 45)", lambda v, n: check_below(v, n, 0.0, 45.0))
     row_curvature_per_m: float = _setting(0.0, "1/m", "[-1, 1]", lambda v, n: _check_abs_at_most(v, n, 1.0))
-    yaw_pivot_m: float | None = _setting(None, "m", ">= 0, or None: the image centre's ground point",
+    yaw_pivot_m: float | None = _setting(None, "m", ">= 0 and in view, or None: the image centre's ground point",
                                          _optional(check_non_negative))
     plant_dither_m: float = _setting(PLANT_DITHER_M, "m", ">= 0", check_non_negative)
     plant_rotation_deg: float = _setting(PLANT_ROTATION_DEG, "deg", "[0, 90)",

@@ -46,8 +46,11 @@ def _cmd_predict(args) -> int:
     lines = None if args.lines in (None, "all") else int(args.lines)
     report = predict_files(args.images_dir, args.out_dir, overwrite=args.overwrite, method=args.method, lines=lines,
                            plant_size=args.plant_size or "nominal")
-    with signals_held():    # the results are in place: a stop now would not leave them "as they were"
-        return _report_predict(args, report, time.perf_counter() - t0)
+    with signals_held() as held:    # the results are in place: a stop now would not leave them "as they were"
+        status = _report_predict(args, report, time.perf_counter() - t0)
+        if report.stopped or held:
+            print(f"stopped as the run ended: the results in {args.out_dir} are this run's, complete", file=sys.stderr)
+        return status
 
 
 def _report_predict(args, report, dt) -> int:

@@ -333,11 +333,15 @@ class PredictReport:
     removed : tuple of Path
         Result files deleted: earlier results of the images that failed, and
         with ``overwrite=True`` the results of images not in the input.
+    stopped : bool
+        A Ctrl-C or SIGTERM came while the results moved into place: it
+        waited, and they are complete.
     """
 
     fits: dict
     problems: tuple = ()
     removed: tuple = ()
+    stopped: bool = False
 
 
 #: The file of the paper's methods' confidences beside their results: ``crop_row_NNN.txt<TAB>confidence<TAB>mount``.
@@ -433,14 +437,15 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
     staging.mkdir()
     try:
         fits, unusable = _predict_into(staging, images, method, lines, plant_size, progress, fit_kwargs)
-        with signals_held():    # every image done: the folder changes whole, a Ctrl-C waits for it
+        with signals_held() as held:    # every image done: the folder changes whole, a Ctrl-C waits for it
             removed = _commit_results(out_dir, staging, fits, unusable, method, _stale_results(others) if overwrite
                                       else [])
+            shutil.rmtree(staging, ignore_errors=True)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     problems = [msg + (f"; deleted its earlier result {str(out_dir / result_name(n))!r}"
                        if out_dir / result_name(n) in removed else "") for n, msg in unusable.items()]
-    return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed))
+    return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed), stopped=bool(held))
 
 
 def _commit_results(out_dir: Path, staging: Path, fits, unusable, method, stale) -> list[Path]:
