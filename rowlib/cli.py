@@ -1238,11 +1238,11 @@ def _measure(args) -> int:
         _close(csv_out, overlay, bar, clean=False)
         raise
     except KeyboardInterrupt as exc:
-        _close(csv_out, overlay, bar, clean=False)
-        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
-        _err(f"rowlib measure: {what}: {_stopped(csv_out, out, n_ok)}")
-        return 143 if isinstance(exc, _Terminated) else 130
+        return _interrupted(exc, csv_out, overlay, bar, out, n_ok)
     except Exception as exc:
+        if isinstance(exc, SystemError) and isinstance(exc.__cause__, KeyboardInterrupt):
+            # a Ctrl-C that landed in a compiled kernel comes back as "returned a result with an exception set"
+            return _interrupted(exc.__cause__, csv_out, overlay, bar, out, n_ok)
         _close(csv_out, overlay, bar, clean=False)
         where = f" on {current}" if current else ""
         _err(f"rowlib measure: internal error{where}: {type(exc).__name__}: {exc}")
@@ -1270,6 +1270,14 @@ def _measure(args) -> int:
                  f"{n_bad} not measured{' (named above)' if n_bad else ''}; wrote "
                  f"{'standard output' if out is None else out}")
     return 2 if n_bad else 0
+
+
+def _interrupted(exc, csv_out, overlay, bar, out: Path | None, n_ok: int) -> int:
+    """A stopped run: the outputs left as they were, what is where said, status 130 (143 for SIGTERM)."""
+    _close(csv_out, overlay, bar, clean=False)
+    what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+    _err(f"rowlib measure: {what}: {_stopped(csv_out, out, n_ok)}")
+    return 143 if isinstance(exc, _Terminated) else 130
 
 
 def _stopped(csv_out, out: Path | None, n_ok: int) -> str:

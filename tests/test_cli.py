@@ -672,6 +672,21 @@ def test_interrupt_leaves_whole_rows_and_status_130(tmp_path, frames, tint, monk
     assert [Path(r["source"]).name for r in read_rows(out)] == ["f0.png", "f1.png", "f2.png", "f3.png"]
 
 
+def test_a_ctrl_c_inside_a_compiled_kernel_is_an_interrupt_not_an_internal_error(tmp_path, frames, tint,
+                                                                                 monkeypatch, capsys):
+    # numba hands a Ctrl-C back as "SystemError: ... returned a result with an exception set", its cause the
+    # KeyboardInterrupt: it was reported as an internal error, exit 1
+    write_png(tmp_path / "a.png", frames[0])
+
+    def measure(self, rgb):
+        raise SystemError("CPUDispatcher(<function window_measure>) returned a result with an exception set") \
+            from KeyboardInterrupt()
+
+    monkeypatch.setattr(Guidance, "measure", measure)
+    status, err = run([tmp_path / "a.png", "--crop", "maize", "--out", tmp_path / "o.csv", tint_arg(tint)], capsys)
+    assert status == 130 and "rowlib measure: interrupted" in err and "internal error" not in err
+
+
 def test_internal_error_names_the_frame_traceback_only_with_debug(tmp_path, frames, tint, monkeypatch, capsys):
     write_png(tmp_path / "a.png", frames[0])
 
