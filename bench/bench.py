@@ -74,7 +74,7 @@ import pandas as pd
 from rowlib import Camera, Crop, _colour_table
 from rowlib.guidance import ENGINES, Guidance, resolve_engine
 from rowlib.sources import MIN_SIZE_PX
-from rowlib.study._args import existing_folder, int_at_least, output_file
+from rowlib._args import existing_folder, int_at_least, output_file
 from rowlib.study.crbd import CrbdError, resolve_crbd_dir
 from rowlib.study.results import atomic_write
 from rowlib.study.timing import TINTS, bench_table, compare_per_frame, exact_on, machine_description

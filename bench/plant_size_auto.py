@@ -17,7 +17,7 @@ import warnings
 import numpy as np
 
 from rowlib import Camera, Crop, Guidance
-from rowlib.study._args import fraction, int_at_least, positive_float
+from rowlib._args import fraction, int_at_least, positive_float
 from rowlib.twin import FieldTwin
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])

@@ -36,11 +36,9 @@ import math
 import os
 import re
 import shutil
-import signal
 import stat
 import sys
 import tempfile
-import threading
 import tomllib
 import traceback
 import warnings
@@ -54,7 +52,8 @@ from .crop import Crop
 from .guidance import METHODS, Guidance
 from .measurement import Measurement
 from .mount import FrameMount, MountFit, fit_mount, row_polylines as mount_row_polylines
-from ._io import atomic_write, signals_held
+from ._args import existing_ancestor, int_at_least, number, writable_folder
+from ._io import Terminated, atomic_write, sigterm_interrupts, signals_held
 from .sources import MIN_SIZE_PX, ImageFile, RosBag, Video, open_inputs
 from .temporal import OffsetFilter, TemporalGuidance
 
@@ -245,33 +244,14 @@ def _lines(text: str):
 
 
 def _fraction(text: str):
-    try:
-        x = float(text)
-    except ValueError:
-        x = float("nan")
-    if not 0.0 <= x <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a confidence in [0, 1], got {text!r}")
-    return x
+    return number(text, lambda x: 0.0 <= x <= 1.0, "a confidence in [0, 1]")
 
 
-def _positive_int(text: str):
-    try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return n
+_positive_int = int_at_least(1)
 
 
 def _metres(text: str):
-    try:
-        x = float(text)
-    except ValueError:
-        x = math.nan
-    if not (math.isfinite(x) and x >= 0):
-        raise argparse.ArgumentTypeError(f"expected a length in metres >= 0, got {text!r}")
-    return x
+    return number(text, lambda x: x >= 0, "a length in metres >= 0")
 
 
 _MEASURE_DESCRIPTION = """\
@@ -592,8 +572,8 @@ class _CsvOut:
     to standard output.
     """
 
-    def __init__(self, path: Path | None, *, kept: str = "", from_partial: bool = False, settings: dict | None = None):
-        self.path, self.n, self.from_partial = path, 0, from_partial
+    def __init__(self, path: Path | None, *, kept: str = "", settings: dict | None = None):
+        self.path, self.n = path, 0
         if path is None:
             self.partial, self.f = None, sys.stdout
             self._put(_format_row(HEADER))
@@ -665,7 +645,7 @@ def _safe_name(text: str) -> str:
 
 def _name_max(folder: Path) -> int:
     """The longest file name (bytes) of the file system of ``folder`` (or of its first existing ancestor)."""
-    folder = _existing_ancestor(folder)
+    folder = existing_ancestor(folder)
     try:
         return int(os.pathconf(folder, "PC_NAME_MAX"))
     except (OSError, ValueError, AttributeError):
@@ -906,21 +886,6 @@ def _where(src, frame) -> str:
     return f"{frame.source} frame {frame.frame}"
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, handled as Ctrl-C: the run stops, keeps its whole rows and leaves the earlier outputs as they were."""
-
-
-def _on_sigterm(signum, frame):
-    raise _Terminated
-
-
-def _existing_ancestor(path: Path) -> Path:
-    path = Path(os.path.abspath(path))
-    while not os.path.lexists(path) and path != path.parent:
-        path = path.parent
-    return path
-
-
 def _is_special(path: Path) -> bool:
     """A path in /dev or /proc (a device, /dev/stdout, a descriptor), as given or once resolved."""
     return any(p == q or p.startswith(q + os.sep) for p in (os.path.abspath(path), os.path.realpath(path))
@@ -929,11 +894,10 @@ def _is_special(path: Path) -> bool:
 
 def _check_writable_folder(folder: Path, option: str, path: Path):
     """The folder an output goes in, or its first existing ancestor, is a folder this process can write in."""
-    anc = _existing_ancestor(folder)
-    if not anc.is_dir():
-        raise UsageError(f"{option} {path}: {anc} is a file, not a folder")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise UsageError(f"{option} {path}: cannot write in the folder {anc} (permission denied)")
+    try:
+        writable_folder(folder, option, path)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _check_file_output(path: Path, option: str, name_extra: int) -> Path:
@@ -1165,7 +1129,7 @@ def _measure(args) -> int:
         from tqdm import tqdm
         bar = tqdm(total=total or None, unit="frame", file=sys.stderr, dynamic_ncols=True)
 
-    csv_out = _CsvOut(out, kept=kept, from_partial=from_partial, settings=settings)
+    csv_out = _CsvOut(out, kept=kept, settings=settings)
     overlay = None
     n_ok = n_accepted = n_bad = 0
     warned_aspect = False
@@ -1275,9 +1239,9 @@ def _measure(args) -> int:
 def _interrupted(exc, csv_out, overlay, bar, out: Path | None, n_ok: int) -> int:
     """A stopped run: the outputs left as they were, what is where said, status 130 (143 for SIGTERM)."""
     _close(csv_out, overlay, bar, clean=False)
-    what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+    what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
     _err(f"rowlib measure: {what}: {_stopped(csv_out, out, n_ok)}")
-    return 143 if isinstance(exc, _Terminated) else 130
+    return 143 if isinstance(exc, Terminated) else 130
 
 
 def _stopped(csv_out, out: Path | None, n_ok: int) -> str:
@@ -1520,29 +1484,24 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a bad argument (2)
         return int(exc.code or 0)
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        return _calibrate(args) if args.command == "calibrate" else _measure(args)
-    except UsageError as exc:
-        _err(f"rowlib {args.command}: error: {exc}")
-        return 2
-    except KeyboardInterrupt as exc:  # before the loop: nothing written yet
-        _err(f"rowlib {args.command}: interrupted before any frame was {args.command}d")
-        return 143 if isinstance(exc, _Terminated) else 130
-    except Exception as exc:
-        if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
-            # a file system's refusal on a named file (a full disk): not a fault of rowlib's; the earlier
-            # results stay as they were
-            _err(f"rowlib {args.command}: error: {exc.strerror}: {exc.filename}")
+    with sigterm_interrupts():     # SIGTERM stops the run as Ctrl-C does
+        try:
+            return _calibrate(args) if args.command == "calibrate" else _measure(args)
+        except UsageError as exc:
+            _err(f"rowlib {args.command}: error: {exc}")
+            return 2
+        except KeyboardInterrupt as exc:  # before the loop: nothing written yet
+            _err(f"rowlib {args.command}: interrupted before any frame was {args.command}d")
+            return 143 if isinstance(exc, Terminated) else 130
+        except Exception as exc:
+            if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+                # a file system's refusal on a named file (a full disk): not a fault of rowlib's; the earlier
+                # results stay as they were
+                _err(f"rowlib {args.command}: error: {exc.strerror}: {exc.filename}")
+                return 1
+            _err(f"rowlib {args.command}: internal error: {type(exc).__name__}: {exc}")
+            if args.debug:
+                traceback.print_exc()
+            else:
+                _err(f"rowlib {args.command}: (run with --debug for the traceback)")
             return 1
-        _err(f"rowlib {args.command}: internal error: {type(exc).__name__}: {exc}")
-        if args.debug:
-            traceback.print_exc()
-        else:
-            _err(f"rowlib {args.command}: (run with --debug for the traceback)")
-        return 1
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)

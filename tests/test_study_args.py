@@ -1,4 +1,4 @@
-"""The study's and benches' command lines refuse bad options with status 2 before any work (rowlib/study/_args.py).
+"""The study's and benches' command lines refuse bad options with status 2 before any work (rowlib/_args.py).
 
 Each case failed on 6e0c73e with a traceback (status 1), a silently odd result (status 0) or a refusal only after
 minutes of work.
@@ -15,7 +15,7 @@ import pytest
 from rowlib import Crop
 from rowlib.study import check, default_plant_size, identify, report, scenes, tuning
 from rowlib.study import crbd
-from rowlib.study._args import fraction, int_at_least, output_file, output_folder, positive_float
+from rowlib._args import fraction, int_at_least, output_file, output_folder, positive_float
 from rowlib.study.sweeps import Sweep, offsets_for
 
 REPO = Path(__file__).resolve().parents[1]

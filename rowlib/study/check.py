@@ -60,7 +60,7 @@ from .metrics import summarize
 from .paper import load_paper_tables
 from .._validate import check_choice
 from ..twin.field import PRESETS, paper_preset_values
-from ._args import int_at_least, output_file, output_folder, positive_float
+from .._args import int_at_least, output_file, output_folder, positive_float
 from .results import RESULTS_DIR, TABLES_DIR, atomic_write, read_text_table, save_table
 from .variants import ORDER
 

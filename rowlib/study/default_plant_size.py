@@ -42,7 +42,7 @@ from ..camera import Camera
 from ..cli import DEFAULT_MIN_CONFIDENCE
 from ..crop import Crop
 from ..guidance import Guidance
-from ._args import output_file
+from .._args import output_file
 from .results import REPO_ROOT, TABLES_DIR, save_table
 from .sweeps import Sweep, _setup, offsets_for
 from .timing import compare_per_frame, timing_frames

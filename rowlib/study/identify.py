@@ -51,7 +51,7 @@ import pandas as pd
 from ..camera import PAPER_DIST, Camera
 from ..twin.field import PAPER_PRESET_FILE, paper_preset_values, parse_preset_value, preset_twin_settings, \
     read_preset_file
-from ._args import int_at_least, positive_float
+from .._args import int_at_least, positive_float
 from .check import check_report, paper_sweeps, summarize_tables, tolerance
 from .metrics import summarize
 from .paper import load_paper_tables

@@ -43,7 +43,7 @@ from pathlib import Path
 import pandas as pd
 
 from .._io import atomic_write
-from ._args import existing_folder, output_file
+from .._args import existing_folder, output_file
 from .check import COUNTED_TABLES, PASS_FRACTION, TABLE_SPECS, evaluate_claims
 from .results import REPO_ROOT, RESULTS_DIR
 

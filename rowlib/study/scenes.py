@@ -72,7 +72,7 @@ from .._validate import check_int
 from ..camera import Camera
 from ..crop import Crop
 from ..twin import FieldTwin, TwinConfig
-from ._args import int_at_least, output_folder
+from .._args import int_at_least, output_folder
 from .crbd import IMAGE_SIZE, GroundTruth, write_ground_truth
 
 __all__ = ["KINDS", "Scene", "draw_scene", "render_scene", "scene_ground_truth", "write_scenes", "main"]

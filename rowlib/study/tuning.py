@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import check_int
-from ._args import existing_folder, int_at_least, output_folder
+from .._args import existing_folder, int_at_least, output_folder
 from ..selfcal import fit_rows
 from . import crbd
 

@@ -3,30 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 
 from ...pattern import PLANT_SIZES
-from ..._io import signals_held
-from .._args import int_at_least, output_file, output_folder
+from ..._args import int_at_least, output_file, output_folder
+from ..._io import Terminated, sigterm_interrupts, signals_held
 from .files import SIGMAS, CrbdError, _missing_lines, list_images, score_files
 from .predictors import METHODS, predict_files
 
 # ---------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------
-
-
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the run is, so that it stops as Ctrl-C does."""
-
-
-def _on_sigterm(signum, frame):
-    raise _Terminated()
 
 
 def _warn(message: str) -> None:
@@ -122,7 +112,7 @@ def _cmd_confidence(args) -> int:
 
 
 def _output(check, path, option) -> Path:
-    """An output checked before the work (:mod:`rowlib.study._args`), its refusal a CrbdError (exit 2)."""
+    """An output checked before the work (:mod:`rowlib._args`), its refusal a CrbdError (exit 2)."""
     try:
         return check(path, option)
     except ValueError as exc:
@@ -223,29 +213,23 @@ def main(argv=None) -> int:
     t.add_argument("--out", default=None, help="the table to write (default results/tables/calibrated_thresholds.csv)")
     t.set_defaults(func=_cmd_thresholds)
     args = parser.parse_args(argv)
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        return args.func(args)
-    except KeyboardInterrupt as exc:     # Ctrl-C or SIGTERM: predict's earlier results stay as they were
-        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
-        kept = f": the results in {args.out_dir} are as they were" if getattr(args, "out_dir", None) else ""
-        print(f"{what}{kept}", file=sys.stderr)
-        return 143 if isinstance(exc, _Terminated) else 130
-    except (CrbdError, OSError) as exc:
-        _warn(str(exc))
-        return 2
-    except Exception:  # a bug, not a bad input: say so, with the traceback
-        import traceback
+    with sigterm_interrupts():     # SIGTERM stops the run as Ctrl-C does
+        try:
+            return args.func(args)
+        except KeyboardInterrupt as exc:     # Ctrl-C or SIGTERM: predict's earlier results stay as they were
+            what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+            kept = f": the results in {args.out_dir} are as they were" if getattr(args, "out_dir", None) else ""
+            print(f"{what}{kept}", file=sys.stderr)
+            return 143 if isinstance(exc, Terminated) else 130
+        except (CrbdError, OSError) as exc:
+            _warn(str(exc))
+            return 2
+        except Exception:  # a bug, not a bad input: say so, with the traceback
+            import traceback
 
-        traceback.print_exc()
-        print("internal error (a bug in rowlib.study.crbd, not a problem with the input)", file=sys.stderr)
-        return 1
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-
+            traceback.print_exc()
+            print("internal error (a bug in rowlib.study.crbd, not a problem with the input)", file=sys.stderr)
+            return 1
 
 if __name__ == "__main__":
     sys.exit(main())

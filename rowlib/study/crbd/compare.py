@@ -71,7 +71,8 @@ def compare_methods(crbd_dir=None, *, variants=None, progress=None, numbers=None
     root = crbd.resolve_crbd_dir(crbd_dir)
     images = list_images(root / "Images")
     if numbers is not None:
-        images = {n: p for n, p in images.items() if n in set(numbers)}
+        wanted = set(numbers)
+        images = {n: p for n, p in images.items() if n in wanted}
     rows = []
     for n, path in images.items():
         rgb = read_image(path)

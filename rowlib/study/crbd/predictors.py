@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from ... import mount
+from ..._args import writable_folder
 from ..._io import atomic_write, signals_held
 from ..._validate import check_choice, check_fraction, check_int, check_rgb
 from ...camera import Camera
@@ -428,8 +429,10 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
             "crop_row_NNN.txt results after the run (other files are kept)"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
-    if not os.access(out_dir, os.W_OK | os.X_OK):
-        raise CrbdError(f"out_dir={str(out_dir)!r}: cannot write in this folder (permission denied or read-only)")
+    try:
+        writable_folder(out_dir, "out_dir", out_dir)
+    except ValueError as exc:
+        raise CrbdError(str(exc)) from None
     # the run's results wait in a staging folder and replace the folder's only when every image is done:
     # a stopped run (Ctrl-C, SIGTERM) leaves the earlier results whole, never a mix of two runs
     staging = out_dir / STAGING_NAME
@@ -440,9 +443,9 @@ def predict_files(images_dir, out_dir, *, overwrite: bool = False, progress=None
         with signals_held() as held:    # every image done: the folder changes whole, a Ctrl-C waits for it
             removed = _commit_results(out_dir, staging, fits, unusable, method, _stale_results(others) if overwrite
                                       else [])
-            shutil.rmtree(staging, ignore_errors=True)
+            shutil.rmtree(staging, ignore_errors=True)      # still held: the run is whole once this returns
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        shutil.rmtree(staging, ignore_errors=True)          # a stopped or failed run's, gone too
     problems = [msg + (f"; deleted its earlier result {str(out_dir / result_name(n))!r}"
                        if out_dir / result_name(n) in removed else "") for n, msg in unusable.items()]
     return PredictReport(fits=fits, problems=tuple(problems), removed=tuple(removed), stopped=bool(held))

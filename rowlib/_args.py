@@ -1,10 +1,11 @@
-"""Checks of the study's and the benches' command-line options, made before any work.
+"""Checks of command-line options, made before any work: ``rowlib``'s, the study's and the benches'.
 
-The argparse types (:func:`int_at_least`, :func:`positive_float`,
-:func:`fraction`, :func:`existing_folder`) turn a bad value into argparse's
-own message and exit status 2, naming the option; :func:`output_file` and
-:func:`output_folder` refuse an output that could not be written, so that a
-run of minutes does not end in a traceback.
+The argparse types (:func:`int_at_least`, :func:`number`,
+:func:`positive_float`, :func:`fraction`, :func:`existing_folder`) turn a bad
+value into argparse's own message and exit status 2, naming the option;
+:func:`writable_folder`, :func:`output_file` and :func:`output_folder` refuse
+an output that could not be written (ValueError, naming the option), so that
+a run of minutes does not end in a traceback.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import math
 import os
 from pathlib import Path
 
-__all__ = ["int_at_least", "positive_float", "fraction", "existing_folder", "output_file", "output_folder"]
+__all__ = ["int_at_least", "number", "positive_float", "fraction", "existing_folder", "existing_ancestor",
+           "writable_folder", "output_file", "output_folder"]
 
 
 def int_at_least(low: int):
@@ -31,7 +33,8 @@ def int_at_least(low: int):
     return parse
 
 
-def _number(text: str, ok, wanted: str) -> float:
+def number(text: str, ok, wanted: str) -> float:
+    """``text`` as a finite number for which ``ok`` holds, else argparse's error "expected WANTED, got 'TEXT'"."""
     try:
         value = float(text)
     except ValueError:
@@ -43,12 +46,12 @@ def _number(text: str, ok, wanted: str) -> float:
 
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0."""
-    return _number(text, lambda v: v > 0, "a finite number > 0")
+    return number(text, lambda v: v > 0, "a finite number > 0")
 
 
 def fraction(text: str) -> float:
     """An argparse type: a number in [0, 1]."""
-    return _number(text, lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]")
+    return number(text, lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]")
 
 
 def existing_folder(text: str) -> Path:
@@ -59,14 +62,22 @@ def existing_folder(text: str) -> Path:
     return path
 
 
-def _writable_ancestor(path: Path, option: str, shown: Path):
-    anc = Path(os.path.abspath(path))
-    while not os.path.lexists(anc) and anc != anc.parent:
-        anc = anc.parent
+def existing_ancestor(path) -> Path:
+    """``path`` (absolute) if it exists, else its nearest ancestor that does."""
+    path = Path(os.path.abspath(path))
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def writable_folder(folder, option: str, shown):
+    """Raise ValueError (naming ``option`` and ``shown``) unless ``folder``, or its first existing ancestor, is a
+    folder this process can write in."""
+    anc = existing_ancestor(folder)
     if not anc.is_dir():
         raise ValueError(f"{option} {shown}: {anc} is a file, not a folder")
     if not os.access(anc, os.W_OK | os.X_OK):
-        raise ValueError(f"{option} {shown}: cannot write in the folder {anc}")
+        raise ValueError(f"{option} {shown}: cannot write in the folder {anc} (permission denied)")
 
 
 def output_file(path, option: str) -> Path:
@@ -82,7 +93,7 @@ def output_file(path, option: str) -> Path:
         raise ValueError(f"{option} {path} is a folder; give a file name")
     if os.path.lexists(path) and not path.is_file():
         raise ValueError(f"{option} {path} is not a regular file")
-    _writable_ancestor(path.parent, option, path)
+    writable_folder(path.parent, option, path)
     return path
 
 
@@ -97,5 +108,5 @@ def output_folder(path, option: str) -> Path:
     path = Path(path)
     if os.path.lexists(path) and not path.is_dir():
         raise ValueError(f"{option} {path} is a file, not a folder")
-    _writable_ancestor(path, option, path)
+    writable_folder(path, option, path)
     return path
